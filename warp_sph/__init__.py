@@ -1,0 +1,1 @@
+"""warp_sph: weakly-compressible SPH fluids in NVIDIA Warp."""
