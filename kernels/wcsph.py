@@ -1,0 +1,297 @@
+"""Weakly-compressible SPH: rates of change, time integration and run-time checks, as Warp kernels.
+
+Particles are stored fluid first: indices [0, n_fluid) are fluid, [n_fluid, n) are boundary particles.
+Boundary particles are dynamic boundary particles (Crespo et al. 2007, as in DualSPHysics): their density
+evolves by the continuity equation from fluid neighbours, they exert pressure through the Tait equation,
+and they do not move.
+
+Equations (r_ij = x_i - x_j, v_ij = v_i - v_j, grad_i W_ij = r_ij / r W'(r), V_j = m_j / rho_j):
+    Tait EOS           p = B ((rho / rho0)^7 - 1),  B = rho0 c0^2 / 7,  c = c0 (rho / rho0)^3
+    continuity         drho_i/dt = sum_j m_j v_ij . grad_i W_ij + D_i
+    delta-SPH          D_i = 2 delta h c0 sum_j (rho_j - rho_i - rho^H_ji) (-r W') / (r^2 + eta^2) V_j
+                       (Molteni & Colagrossi 2009; rho^H_ji = 0 for ``molteni``, the hydrostatic part
+                       rho0 ((1 + rho0 g.(x_j - x_i) / B)^(1/7) - 1) for ``fourtakas``, Fourtakas et al. 2019)
+    momentum           dv_i/dt = -sum_j m_j (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) grad_i W_ij + g + f_laminar
+    artificial visc.   Pi_ij = -alpha c_ij mu_ij / rho_ij if v_ij . r_ij < 0, mu_ij = h v_ij . r_ij / (r^2 + eta^2)
+                       (Monaghan 1992; c_ij, rho_ij pair means)
+    laminar visc.      f_i = sum_j m_j nu (rho_i + rho_j) / (rho_i rho_j) r W' / (r^2 + eta^2) v_ij  (Morris 1997)
+    time step          dt = min(CFL min_i(sqrt(h / |a_i|), h / (c_i + max_j |mu_ij|)), 0.125 h^2 / nu [laminar])
+                       (Monaghan & Kos 1999, as in DualSPHysics)
+Here h is the kernel's support radius / 2 (the smoothing length of the 2h-support kernels), so the
+viscosity, diffusion and time-step constants mean the same for every kernel; eta^2 = 0.01 h^2.
+"""
+
+import warp as wp
+
+from warp_sph.kernels.smoothing import KernelParams, kernel_dwdr, kernel_w
+
+DIFFUSION_NONE = wp.constant(0)
+DIFFUSION_MOLTENI = wp.constant(1)
+DIFFUSION_FOURTAKAS = wp.constant(2)
+
+VISCOSITY_ARTIFICIAL = wp.constant(0)
+VISCOSITY_LAMINAR = wp.constant(1)
+
+# Indices into the check counters written by :func:`check_fluid`.
+CHECK_NONFINITE = wp.constant(0)
+CHECK_OUTSIDE = wp.constant(1)
+
+
+@wp.struct
+class SphParams:
+    """Everything the SPH kernels need, uploaded once by the builder.
+
+    Attributes:
+        kernel: The smoothing kernel.
+        n_fluid: Number of fluid particles (they come first).
+        mass: Particle mass [kg] (the same for every particle).
+        rho0: Reference density [kg/m^3].
+        b_tait: Tait stiffness B = rho0 c0^2 / 7 [Pa].
+        c0: Reference speed of sound [m/s].
+        h: Length scale of viscosity, diffusion and time step: support radius / 2 [m].
+        eta2: Regularisation of 1/r^2: 0.01 h^2 [m^2].
+        delta: delta-SPH diffusion coefficient [-].
+        diffusion: DIFFUSION_NONE, DIFFUSION_MOLTENI or DIFFUSION_FOURTAKAS.
+        alpha: Artificial viscosity coefficient [-].
+        nu: Kinematic viscosity [m^2/s] (laminar model).
+        viscosity: VISCOSITY_ARTIFICIAL or VISCOSITY_LAMINAR.
+        gravity: Gravity plus any body force [m/s^2].
+        domain_min: Lower corner of the box the fluid must stay in [m].
+        domain_max: Upper corner of that box [m].
+    """
+
+    kernel: KernelParams
+    n_fluid: int
+    mass: float
+    rho0: float
+    b_tait: float
+    c0: float
+    h: float
+    eta2: float
+    delta: float
+    diffusion: int
+    alpha: float
+    nu: float
+    viscosity: int
+    gravity: wp.vec3
+    domain_min: wp.vec3
+    domain_max: wp.vec3
+
+
+@wp.func
+def tait_pressure(p: SphParams, rho: float):
+    """Tait equation of state with gamma = 7 [Pa]."""
+    s = rho / p.rho0
+    s2 = s * s
+    return p.b_tait * (s2 * s2 * s2 * s - 1.0)
+
+
+@wp.func
+def sound_speed(p: SphParams, rho: float):
+    """Local speed of sound c0 (rho / rho0)^3 [m/s]."""
+    s = rho / p.rho0
+    return p.c0 * s * s * s
+
+
+@wp.kernel
+def compute_rates(
+    grid: wp.uint64,
+    p: SphParams,
+    x: wp.array[wp.vec3],
+    v: wp.array[wp.vec3],
+    rho: wp.array[float],
+    dvdt_out: wp.array[wp.vec3],
+    drhodt_out: wp.array[float],
+    dt_out: wp.array[float],
+):
+    """One fused pass over neighbours: density rate, acceleration and the particle's stable time step.
+
+    ``dt_out[0]`` must hold a large value before the launch; it receives min_i of the stable step without
+    the CFL factor (fluid particles only).
+    """
+    i = wp.tid()
+    xi = x[i]
+    vi = v[i]
+    rhoi = rho[i]
+    fluid_i = i < p.n_fluid
+    pi_r2 = tait_pressure(p, rhoi) / (rhoi * rhoi)
+    ci = sound_speed(p, rhoi)
+    support2 = p.kernel.support * p.kernel.support
+    diffusion_scale = 2.0 * p.delta * p.h * p.c0
+
+    acc = wp.vec3(0.0)
+    drho = float(0.0)
+    mu_max = float(0.0)
+    for j in wp.hash_grid_query(grid, xi, p.kernel.support):
+        fluid_j = j < p.n_fluid
+        # Boundary particles interact with fluid only.
+        if j == i or not (fluid_i or fluid_j):
+            continue
+        rij = xi - x[j]
+        r2 = wp.dot(rij, rij)
+        if r2 >= support2 or r2 == 0.0:
+            continue
+        r = wp.sqrt(r2)
+        dw = kernel_dwdr(p.kernel, r)
+        grad = rij * (dw / r)
+        vj = v[j]
+        rhoj = rho[j]
+        vij = vi - vj
+        drho += p.mass * wp.dot(vij, grad)
+        if fluid_i:
+            vol_j = p.mass / rhoj
+            if p.diffusion != DIFFUSION_NONE and fluid_j:
+                drho_ji = rhoj - rhoi
+                if p.diffusion == DIFFUSION_FOURTAKAS:
+                    hyd = 1.0 + p.rho0 * wp.dot(p.gravity, -rij) / p.b_tait
+                    drho_ji -= p.rho0 * (wp.pow(wp.max(hyd, 1.0e-6), 1.0 / 7.0) - 1.0)
+                drho += diffusion_scale * drho_ji * (-r * dw) / (r2 + p.eta2) * vol_j
+            vr = wp.dot(vij, rij)
+            mu = p.h * vr / (r2 + p.eta2)
+            mu_max = wp.max(mu_max, wp.abs(mu))
+            pij = pi_r2 + tait_pressure(p, rhoj) / (rhoj * rhoj)
+            if p.viscosity == VISCOSITY_ARTIFICIAL and vr < 0.0:
+                c_ij = 0.5 * (ci + sound_speed(p, rhoj))
+                pij -= p.alpha * c_ij * mu / (0.5 * (rhoi + rhoj))
+            acc -= (p.mass * pij) * grad
+            if p.viscosity == VISCOSITY_LAMINAR:
+                acc += (p.mass * p.nu * (rhoi + rhoj) / (rhoi * rhoj) * r * dw / (r2 + p.eta2)) * vij
+
+    if fluid_i:
+        acc += p.gravity
+        dt_force = wp.sqrt(p.h / wp.max(wp.length(acc), 1.0e-20))
+        dt_cv = p.h / (ci + mu_max)
+        dt_i = wp.min(dt_force, dt_cv)
+        # Reading first keeps contention on the single counter low: most threads skip the atomic.
+        if dt_i < dt_out[0]:
+            wp.atomic_min(dt_out, 0, dt_i)
+    dvdt_out[i] = acc
+    drhodt_out[i] = drho
+
+
+@wp.kernel
+def sum_density(grid: wp.uint64, p: SphParams, x: wp.array[wp.vec3], rho_out: wp.array[float]):
+    """Summation density rho_i = sum_j m_j W_ij over every particle (self included).
+
+    Boundary particles are clamped to rho0 from below so that a wall never pulls fluid in.
+    """
+    i = wp.tid()
+    xi = x[i]
+    s = float(0.0)
+    for j in wp.hash_grid_query(grid, xi, p.kernel.support):
+        s += kernel_w(p.kernel, wp.length(xi - x[j]))
+    r = p.mass * s
+    if i >= p.n_fluid:
+        r = wp.max(r, p.rho0)
+    rho_out[i] = r
+
+
+@wp.kernel
+def predict_half_step(
+    p: SphParams,
+    x: wp.array[wp.vec3],
+    v: wp.array[wp.vec3],
+    rho: wp.array[float],
+    dvdt: wp.array[wp.vec3],
+    drhodt: wp.array[float],
+    half_dt: float,
+    x_out: wp.array[wp.vec3],
+    v_out: wp.array[wp.vec3],
+    rho_out: wp.array[float],
+):
+    """Symplectic predictor (DualSPHysics): state at t + dt/2 from the rates at t."""
+    i = wp.tid()
+    r = rho[i] + half_dt * drhodt[i]
+    if i < p.n_fluid:
+        x_out[i] = x[i] + half_dt * v[i]
+        v_out[i] = v[i] + half_dt * dvdt[i]
+    else:
+        x_out[i] = x[i]
+        v_out[i] = v[i]
+        r = wp.max(r, p.rho0)
+    rho_out[i] = r
+
+
+@wp.kernel
+def correct_full_step(
+    p: SphParams,
+    x: wp.array[wp.vec3],
+    v: wp.array[wp.vec3],
+    rho: wp.array[float],
+    rho_half: wp.array[float],
+    dvdt_half: wp.array[wp.vec3],
+    drhodt_half: wp.array[float],
+    dt: float,
+    x_out: wp.array[wp.vec3],
+    v_out: wp.array[wp.vec3],
+    rho_out: wp.array[float],
+):
+    """Symplectic corrector: v and x from the rates at t + dt/2; rho = rho^n (2 - eps) / (2 + eps)."""
+    i = wp.tid()
+    eps = -drhodt_half[i] / rho_half[i] * dt
+    r = rho[i] * (2.0 - eps) / (2.0 + eps)
+    if i < p.n_fluid:
+        v_new = v[i] + dt * dvdt_half[i]
+        x_out[i] = x[i] + (0.5 * dt) * (v[i] + v_new)
+        v_out[i] = v_new
+    else:
+        x_out[i] = x[i]
+        v_out[i] = v[i]
+        r = wp.max(r, p.rho0)
+    rho_out[i] = r
+
+
+@wp.kernel
+def check_fluid(
+    p: SphParams,
+    x: wp.array[wp.vec3],
+    v: wp.array[wp.vec3],
+    rho: wp.array[float],
+    count_out: wp.array[int],
+    first_out: wp.array[int],
+):
+    """Counts fluid particles with a non-finite value or outside the domain; keeps the lowest id of each.
+
+    ``first_out`` must hold n_fluid (no particle) before the launch, ``count_out`` zeros.
+    """
+    i = wp.tid()
+    xi = x[i]
+    vi = v[i]
+    s = xi[0] + xi[1] + xi[2] + vi[0] + vi[1] + vi[2] + rho[i]
+    if not wp.isfinite(s):
+        wp.atomic_add(count_out, CHECK_NONFINITE, 1)
+        wp.atomic_min(first_out, CHECK_NONFINITE, i)
+    elif (
+        xi[0] < p.domain_min[0]
+        or xi[1] < p.domain_min[1]
+        or xi[2] < p.domain_min[2]
+        or xi[0] > p.domain_max[0]
+        or xi[1] > p.domain_max[1]
+        or xi[2] > p.domain_max[2]
+    ):
+        wp.atomic_add(count_out, CHECK_OUTSIDE, 1)
+        wp.atomic_min(first_out, CHECK_OUTSIDE, i)
+
+
+@wp.kernel
+def list_neighbors(
+    grid: wp.uint64,
+    x: wp.array[wp.vec3],
+    radius: float,
+    count_out: wp.array[int],
+    list_out: wp.array2d[int],
+):
+    """Neighbours j != i with |x_i - x_j| < radius, by the same hash-grid query the solver uses.
+
+    Writes the count of every particle and the first ``list_out.shape[1]`` neighbour ids.
+    """
+    i = wp.tid()
+    xi = x[i]
+    n = int(0)
+    width = list_out.shape[1]
+    for j in wp.hash_grid_query(grid, xi, radius):
+        if j != i and wp.length(xi - x[j]) < radius:
+            if n < width:
+                list_out[i, n] = j
+            n += 1
+    count_out[i] = n

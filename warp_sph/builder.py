@@ -1,0 +1,260 @@
+"""Host-side builder: turns a validated scene into particles and solver constants, once, before upload.
+
+Particle layout: fluid first, then boundary particles. Lattices are aligned on each block's lower corner
+with particles at ``min + (i + 1/2) dp``, so a block of length L holds floor(L / dp) particles per axis and
+its particles stay inside it, and a tank's first wall layer lies dp/2 outside its inside face.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from warp_sph.scene import Scene, SceneError
+from warp_sph.smoothing import KERNELS
+
+GAMMA = 7.0  # Tait exponent for water (Batchelor 1967; Monaghan 1994)
+
+
+@dataclass
+class Model:
+    """Particles and constants of one scene, in NumPy, ready to upload.
+
+    Attributes:
+        positions: (n, 3) float32 initial positions [m]; z = 0 in 2D. Fluid first.
+        velocities: (n, 3) float32 initial velocities [m/s].
+        densities: (n,) float32 initial densities [kg/m^3] (hydrostatic).
+        n_fluid: Number of fluid particles.
+        dimensions: 2 or 3.
+        dp: Particle spacing [m].
+        h: Smoothing length [m].
+        support: Kernel support radius [m].
+        mass: Particle mass rho0 dp^d [kg].
+        rho0: Reference density [kg/m^3].
+        c0: Reference speed of sound [m/s].
+        b_tait: Tait stiffness rho0 c0^2 / gamma [Pa].
+        gravity: Gravity as a 3-vector [m/s^2].
+        up_axis: Index of the axis against gravity (last axis when there is no gravity).
+        domain_min: Lower corner of the fluid's domain, 3-vector [m] (unused axes unbounded).
+        domain_max: Upper corner [m].
+        fluid_height: Highest fluid column H used for c0 [m].
+    """
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    densities: np.ndarray
+    n_fluid: int
+    dimensions: int
+    dp: float
+    h: float
+    support: float
+    mass: float
+    rho0: float
+    c0: float
+    b_tait: float
+    gravity: np.ndarray
+    up_axis: int
+    domain_min: np.ndarray
+    domain_max: np.ndarray
+    fluid_height: float
+    boundary_owner: np.ndarray = None
+
+    @property
+    def n_boundary(self) -> int:
+        return len(self.positions) - self.n_fluid
+
+    def hydrostatic_density(self, depth):
+        """rho(depth) = rho0 (1 + rho0 |g| depth / B)^(1/gamma): the Tait density of still water [kg/m^3]."""
+        g = float(np.linalg.norm(self.gravity))
+        return self.rho0 * (1.0 + self.rho0 * g * np.maximum(depth, 0.0) / self.b_tait) ** (1.0 / GAMMA)
+
+
+def _lattice(lo, counts, dp, dims):
+    axes = [lo[a] + (np.arange(counts[a]) + 0.5) * dp for a in range(dims)]
+    grid = np.meshgrid(*axes, indexing="ij")
+    return np.stack([g.ravel() for g in grid], axis=1)
+
+
+def _index_lattice(lo_index, hi_index, dims):
+    axes = [np.arange(lo_index[a], hi_index[a]) for a in range(dims)]
+    grid = np.meshgrid(*axes, indexing="ij")
+    return np.stack([g.ravel() for g in grid], axis=1)
+
+
+def near(points: np.ndarray, others: np.ndarray, radius: float) -> np.ndarray:
+    """Mask of ``points`` that lie closer than ``radius`` to any of ``others`` (cell hashing, no SciPy)."""
+    if len(points) == 0 or len(others) == 0:
+        return np.zeros(len(points), dtype=bool)
+    dims = points.shape[1]
+    cell_o = np.floor(others / radius).astype(np.int64)
+    lo = np.minimum(cell_o.min(axis=0), np.floor(points / radius).astype(np.int64).min(axis=0)) - 2
+    span = np.maximum(cell_o.max(axis=0), np.floor(points / radius).astype(np.int64).max(axis=0)) - lo + 3
+
+    def key(c):
+        k = np.zeros(len(c), dtype=np.int64)
+        for a in range(dims):
+            k = k * span[a] + (c[:, a] - lo[a])
+        return k
+
+    ko = key(cell_o)
+    order = np.argsort(ko, kind="stable")
+    ko_sorted = ko[order]
+    cell_p = np.floor(points / radius).astype(np.int64)
+    hit = np.zeros(len(points), dtype=bool)
+    for shift in np.ndindex(*([3] * dims)):
+        kp = key(cell_p + (np.array(shift) - 1))
+        start = np.searchsorted(ko_sorted, kp, side="left")
+        stop = np.searchsorted(ko_sorted, kp, side="right")
+        # Cells hold few points; loop over the k-th candidate of each cell.
+        depth = int((stop - start).max(initial=0))
+        for k in range(depth):
+            has = start + k < stop
+            idx = np.where(has)[0]
+            cand = order[start[idx] + k]
+            d2 = np.sum((points[idx] - others[cand]) ** 2, axis=1)
+            hit[idx[d2 < radius * radius]] = True
+    return hit
+
+
+def _boundary_particles(scene: Scene, dp: float, layers_auto: int):
+    """Particles of every tank and box, with the index of the boundary each came from."""
+    d = scene.dimensions
+    up = _up_axis(scene)
+    chunks, owners = [], []
+    for bi, b in enumerate(scene.boundaries):
+        lo = np.array(b.min)
+        length = np.array(b.max) - lo
+        layers = layers_auto if b.layers == "auto" else b.layers
+        if b.type == "tank":
+            # Inside rounded up to whole spacings, so walls never cut into the inside.
+            n_in = np.ceil(length / dp - 1e-6).astype(np.int64)
+            idx = _index_lattice(-layers * np.ones(d, np.int64), n_in + layers, d)
+            outside = np.any((idx < 0) | (idx >= n_in), axis=1)
+            if b.open_top:
+                outside &= idx[:, up] < n_in[up]
+            idx = idx[outside]
+        else:
+            n_in = np.floor(length / dp + 1e-6).astype(np.int64)
+            if np.any(n_in < 1):
+                raise SceneError(
+                    f"boundaries[{bi}]", f"box is thinner than one particle spacing ({dp:g} m): min {b.min} max {b.max}",
+                    scene.source,
+                )
+            idx = _index_lattice(np.zeros(d, np.int64), n_in, d)
+            # A solid only needs `layers` particles inward from each face; its core never meets fluid.
+            shell = np.any((idx < layers) | (idx >= n_in - layers), axis=1)
+            idx = idx[shell]
+        pts = lo + (idx + 0.5) * dp
+        if chunks:
+            pts = pts[~near(pts, np.concatenate(chunks), 0.5 * dp)]
+        chunks.append(pts)
+        owners.append(np.full(len(pts), bi))
+    if not chunks:
+        return np.zeros((0, d)), np.zeros(0, dtype=np.int64)
+    return np.concatenate(chunks), np.concatenate(owners)
+
+
+def _up_axis(scene: Scene) -> int:
+    g = np.array(scene.gravity)
+    if not np.any(g):
+        return scene.dimensions - 1
+    return int(np.argmax(np.abs(g)))
+
+
+def build(scene: Scene) -> Model:
+    """Generates the particles of a validated scene and derives the solver constants.
+
+    Raises:
+        SceneError: If the geometry is inconsistent in a way only the particles show (fluid inside a wall).
+    """
+    d = scene.dimensions
+    dp = scene.particle_spacing
+    info = KERNELS[scene.solver.kernel]
+    ratio = info.default_ratio if scene.solver.smoothing_ratio == "auto" else scene.solver.smoothing_ratio
+    h = ratio * dp
+    support = info.support * h
+    layers_auto = max(1, math.ceil(support / dp - 1e-6))
+    up = _up_axis(scene)
+    g = np.array(scene.gravity, dtype=np.float64)
+    rho0 = scene.material.density
+
+    fluid, vel, top, blocks, block_id = [], [], [], [], []
+    for bi, blk in enumerate(scene.fluid_blocks):
+        lo = np.array(blk.min)
+        counts = np.floor((np.array(blk.max) - lo) / dp + 1e-6).astype(np.int64)
+        pts = _lattice(lo, counts, dp, d)
+        fluid.append(pts)
+        vel.append(np.tile(np.array(blk.velocity), (len(pts), 1)))
+        top.append(np.full(len(pts), blk.max[up]))
+        blocks.append((np.array(blk.min), np.array(blk.max)))
+        block_id.append(np.full(len(pts), bi))
+    fluid = np.concatenate(fluid)
+    block_id = np.concatenate(block_id)
+    vel = np.concatenate(vel)
+    top = np.concatenate(top)
+
+    bnd, owner = _boundary_particles(scene, dp, layers_auto)
+    clash = near(fluid, bnd, 0.5 * dp)
+    if np.any(clash):
+        k = int(np.argmax(clash))
+        raise SceneError(
+            f"fluid_blocks[{block_id[k]}]",
+            f"{int(clash.sum())} fluid particle(s) lie inside a wall (first at {fluid[k].round(6).tolist()}); "
+            "move the fluid inside the tank or away from the walls",
+            scene.source,
+        )
+
+    heights = [b[1][up] - b[0][up] for b in blocks]
+    fluid_height = max(max(b[1][up] for b in blocks) - min(b[0][up] for b in blocks), max(heights))
+    gmag = float(np.linalg.norm(g))
+    if scene.solver.sound_speed == "auto":
+        vmax = float(np.max(np.linalg.norm(vel, axis=1))) if len(vel) else 0.0
+        c0 = 10.0 * max(math.sqrt(gmag * fluid_height), vmax)
+    else:
+        c0 = float(scene.solver.sound_speed)
+    b_tait = rho0 * c0 * c0 / GAMMA
+
+    def pad(a, fill=0.0):
+        out = np.full((len(a), 3), fill, dtype=np.float64)
+        out[:, :d] = a
+        return out
+
+    g3 = np.zeros(3)
+    g3[:d] = g
+    dmin = np.full(3, -1e30)
+    dmax = np.full(3, 1e30)
+    dmin[:d] = scene.domain.min
+    dmax[:d] = scene.domain.max
+    model = Model(
+        positions=np.concatenate([pad(fluid), pad(bnd)]).astype(np.float32),
+        velocities=np.concatenate([pad(vel), np.zeros((len(bnd), 3))]).astype(np.float32),
+        densities=np.zeros(len(fluid) + len(bnd), dtype=np.float32),
+        n_fluid=len(fluid),
+        dimensions=d,
+        dp=dp,
+        h=h,
+        support=support,
+        mass=rho0 * dp**d,
+        rho0=rho0,
+        c0=c0,
+        b_tait=b_tait,
+        gravity=g3,
+        up_axis=up,
+        domain_min=dmin,
+        domain_max=dmax,
+        fluid_height=fluid_height,
+    )
+    # Hydrostatic start: a fluid particle's depth below its block's top; a wall particle's depth below the
+    # top of the fluid above it (blocks whose horizontal extent, widened by the support, covers it).
+    rho_f = model.hydrostatic_density(top - fluid[:, up])
+    depth_b = np.full(len(bnd), -1.0)
+    horizontal = [a for a in range(d) if a != up]
+    for lo, hi in blocks:
+        cover = np.all(
+            [(bnd[:, a] >= lo[a] - support) & (bnd[:, a] <= hi[a] + support) for a in horizontal], axis=0
+        ) if horizontal else np.ones(len(bnd), bool)
+        depth_b = np.where(cover, np.maximum(depth_b, hi[up] - bnd[:, up]), depth_b)
+    rho_b = np.where(depth_b > 0.0, model.hydrostatic_density(depth_b), rho0)
+    model.densities = np.concatenate([rho_f, rho_b]).astype(np.float32)
+    model.boundary_owner = owner
+    return model

@@ -1,0 +1,141 @@
+"""Command line: ``python -m warp_sph SCENE.yaml [--device cpu|cuda:0] [--out DIR] [--end-time T] [--format ...]``.
+
+Exit status: 0 done, 1 the simulation failed (frames written so far stay valid), 2 invalid input,
+130 interrupted (Ctrl-C; frames written so far stay valid).
+"""
+
+import argparse
+import sys
+import time
+
+from warp_sph.scene import SceneError, load_scene
+from warp_sph.schema import describe
+
+FORMAT_CHOICES = {"vtk": ["vtk"], "usd": ["usd"], "both": ["vtk", "usd"]}
+
+
+def _parser():
+    p = argparse.ArgumentParser(
+        prog="python -m warp_sph",
+        description="Run a weakly-compressible SPH scene and write VTK/USD frames.",
+    )
+    p.add_argument("scene", nargs="?", help="scene file (YAML)")
+    p.add_argument("--device", help="Warp device, e.g. cpu or cuda:0 (default: the GPU if there is one)")
+    p.add_argument("--out", help="output directory (default: the scene's output.directory)")
+    p.add_argument("--end-time", type=float, help="simulated time to reach [s] (default: the scene's time.end)")
+    p.add_argument("--format", choices=sorted(FORMAT_CHOICES), help="exporters, overriding output.formats")
+    p.add_argument("--quiet", action="store_true", help="print only the summary")
+    p.add_argument("--help-scene", action="store_true", help="print every scene key with its type, unit and default")
+    return p
+
+
+class Progress:
+    """Prints frame, simulated time, particles, step rate and ETA, at most about once a second."""
+
+    def __init__(self, sim, end: float, n_frames: int, quiet: bool, stream=sys.stdout):
+        self.sim, self.end, self.n_frames, self.quiet, self.stream = sim, end, n_frames, quiet, stream
+        self.start = time.perf_counter()
+        self.last_print = -1e9
+
+    def __call__(self, sim, frame: int):
+        now = time.perf_counter()
+        if self.quiet or (now - self.last_print < 1.0 and frame < self.n_frames):
+            return
+        self.last_print = now
+        elapsed = now - self.start
+        rate = sim.steps / elapsed if elapsed > 0 else 0.0
+        frac = sim.time / self.end if self.end > 0 else 1.0
+        eta = elapsed * (1.0 - frac) / frac if frac > 0 else float("nan")
+        eta_s = time.strftime("%H:%M:%S", time.gmtime(eta)) if eta == eta else "--:--:--"
+        n = sim.n_fluid + sim.n_boundary
+        print(
+            f"frame {frame:4d}/{self.n_frames}  t = {sim.time:.4f}/{self.end:g} s  particles {n}  "
+            f"steps {sim.steps} ({rate:.0f}/s)  ETA {eta_s}",
+            file=self.stream,
+            flush=True,
+        )
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    if args.help_scene:
+        print("Scene keys (YAML); vectors have `dimensions` components:\n")
+        print("\n".join(describe()))
+        return 0
+    if not args.scene:
+        _parser().print_usage(sys.stderr)
+        print("error: a scene file is required", file=sys.stderr)
+        return 2
+    try:
+        scene = load_scene(args.scene)
+        if args.end_time is not None and not args.end_time > 0.0:
+            raise SceneError("--end-time", f"must be > 0 s, got {args.end_time!r}", args.scene)
+    except SceneError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return run(scene, args)
+
+
+def run(scene, args) -> int:
+    # Imported after validation so that a bad scene is refused without starting Warp.
+    import math
+
+    from warp_sph.io.output import OutputWriter, resolve_directory
+    from warp_sph.simulation import Simulation, SimulationError, default_device
+
+    if args.end_time is not None:
+        scene.time.end = float(args.end_time)
+    formats = FORMAT_CHOICES[args.format] if args.format else scene.output.formats
+    device = args.device or default_device()
+    try:
+        sim = Simulation(scene, device=device)
+    except SceneError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except (RuntimeError, ValueError) as err:
+        print(f"error: cannot start on device {device!r}: {err}", file=sys.stderr)
+        return 2
+    out_dir = resolve_directory(scene, args.out)
+    end = scene.time.end
+    n_frames = int(math.floor(end * scene.output.fps + 1e-9))
+    if not args.quiet:
+        print(
+            f"warp_sph: {scene.name} on {sim.device} ({sim.device.name}): {sim.n_fluid} fluid + {sim.n_boundary} "
+            f"boundary particles, dp = {sim.model.dp:g} m, h = {sim.model.h:g} m, c0 = {sim.model.c0:.3g} m/s, "
+            f"first dt = {sim.dt:.3g} s; writing {', '.join(formats) or 'nothing'} to {out_dir}",
+            flush=True,
+        )
+    try:
+        writer = OutputWriter(sim, out_dir, formats)
+    except OSError as err:
+        print(f"error: cannot write to output directory {out_dir}: {err}", file=sys.stderr)
+        return 2
+    progress = Progress(sim, end, n_frames, args.quiet)
+
+    def on_frame(s, k):
+        writer.write_frame(s, k)
+        progress(s, k)
+
+    status, reason = 0, "finished"
+    try:
+        sim.run(end, on_frame=on_frame)
+    except SimulationError as err:
+        print(f"error: {err}", file=sys.stderr)
+        status, reason = 1, "failed"
+    except KeyboardInterrupt:
+        print(f"interrupted at t = {sim.time:.6g} s, step {sim.steps}", file=sys.stderr)
+        status, reason = 130, "interrupted"
+    summary = dict(sim.summary(), status=reason)
+    writer.close(summary)
+    rate = sim.steps * (sim.n_fluid + sim.n_boundary) / sim.wall_time if sim.wall_time > 0 else 0.0
+    print(
+        f"{scene.name} {reason}: {sim.time:.6g} s simulated in {sim.steps} steps and {sim.wall_time:.1f} s of wall "
+        f"time on {sim.device} ({sim.steps / max(sim.wall_time, 1e-9):.0f} steps/s, {rate:.3g} particle-steps/s); "
+        f"{sim.n_fluid} fluid and {sim.n_boundary} boundary particles; {writer.frames} frame(s) written to "
+        f"{out_dir}."
+    )
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,105 @@
+"""VTK XML PolyData (``.vtp``, binary, appended raw data) and ParaView ``.pvd`` series, with NumPy only.
+
+Each particle is a vertex cell, so ParaView shows the points without a glyph filter. Point arrays:
+``velocity`` [m/s] (3 components, z = 0 in 2D), ``density`` [kg/m^3], ``pressure`` [Pa].
+"""
+
+import pathlib
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from warp_sph.io.atomic import write_bytes_atomic
+
+_VTK_TYPES = {np.dtype(np.float32): "Float32", np.dtype(np.float64): "Float64", np.dtype(np.int64): "Int64"}
+
+
+def _as3(a: np.ndarray) -> np.ndarray:
+    a = np.asarray(a, dtype=np.float32)
+    if a.ndim == 2 and a.shape[1] < 3:
+        a = np.concatenate([a, np.zeros((len(a), 3 - a.shape[1]), np.float32)], axis=1)
+    return np.ascontiguousarray(a)
+
+
+def vtp_bytes(points: np.ndarray, point_data: dict) -> bytes:
+    """The bytes of a ``.vtp`` file with ``points`` (n, 2 or 3) and named point arrays (n,) or (n, k)."""
+    points = _as3(points)
+    n = len(points)
+    arrays = []  # (xml attributes, data)
+    offset = 0
+    blocks = []
+
+    def add(attrs, data):
+        nonlocal offset
+        data = np.ascontiguousarray(data)
+        raw = np.uint64(data.nbytes).tobytes() + data.tobytes()
+        attrs = attrs + f' type="{_VTK_TYPES[data.dtype]}" format="appended" offset="{offset}"'
+        offset += len(raw)
+        blocks.append(raw)
+        return f"<DataArray{attrs}/>"
+
+    pd = []
+    for name, value in point_data.items():
+        value = np.asarray(value)
+        if value.ndim == 2:
+            value = _as3(value) if value.shape[1] <= 3 else value.astype(np.float32)
+            comps = value.shape[1]
+        else:
+            value = value.astype(np.float32)
+            comps = 1
+        pd.append(add(f" Name={quoteattr(name)} NumberOfComponents=\"{comps}\"", value))
+    arrays.append(pd)
+    pts = add(' Name="Points" NumberOfComponents="3"', points)
+    conn = add(' Name="connectivity"', np.arange(n, dtype=np.int64))
+    offs = add(' Name="offsets"', np.arange(1, n + 1, dtype=np.int64))
+    header = (
+        '<?xml version="1.0"?>\n'
+        '<VTKFile type="PolyData" version="1.0" byte_order="LittleEndian" header_type="UInt64">\n'
+        "<PolyData>\n"
+        f'<Piece NumberOfPoints="{n}" NumberOfVerts="{n}" NumberOfLines="0" NumberOfStrips="0" NumberOfPolys="0">\n'
+        "<PointData>\n" + "\n".join(pd) + "\n</PointData>\n"
+        f"<Points>\n{pts}\n</Points>\n"
+        f"<Verts>\n{conn}\n{offs}\n</Verts>\n"
+        "</Piece>\n</PolyData>\n"
+        '<AppendedData encoding="raw">\n_'
+    )
+    return header.encode("ascii") + b"".join(blocks) + b"\n</AppendedData>\n</VTKFile>\n"
+
+
+class VtkSeries:
+    """Streams fluid frames as ``.vtp`` files and keeps a ``.pvd`` index of them.
+
+    Each frame is complete on disk before the index names it, so a run that stops leaves a readable series.
+
+    Args:
+        directory: Output directory.
+        name: Base name: ``NAME.pvd``, ``NAME_000000.vtp``, ``NAME_boundary.vtp``.
+    """
+
+    def __init__(self, directory, name: str):
+        self.directory = pathlib.Path(directory)
+        self.name = name
+        self.entries = []  # (time, file name)
+        self.pvd_path = self.directory / f"{name}.pvd"
+
+    def write_boundary(self, points: np.ndarray, point_data: dict):
+        """Writes the (static) boundary particles once."""
+        write_bytes_atomic(self.directory / f"{self.name}_boundary.vtp", vtp_bytes(points, point_data))
+
+    def write_frame(self, index: int, time: float, points: np.ndarray, point_data: dict):
+        """Writes frame ``index`` at simulated ``time`` [s] and updates the ``.pvd`` index."""
+        fname = f"{self.name}_{index:06d}.vtp"
+        write_bytes_atomic(self.directory / fname, vtp_bytes(points, point_data))
+        self.entries = [e for e in self.entries if e[1] != fname] + [(float(time), fname)]
+        self._write_index()
+
+    def _write_index(self):
+        lines = ['<?xml version="1.0"?>', '<VTKFile type="Collection" version="1.0" byte_order="LittleEndian">',
+                 "<Collection>"]
+        for t, fname in self.entries:
+            lines.append(f'<DataSet timestep="{t:.9g}" group="" part="0" file={quoteattr(fname)}/>')
+        lines += ["</Collection>", "</VTKFile>", ""]
+        write_bytes_atomic(self.pvd_path, "\n".join(lines).encode("ascii"))
+
+    def close(self):
+        """Nothing is buffered; kept for symmetry with the USD writer."""

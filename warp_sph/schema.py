@@ -1,0 +1,211 @@
+"""The one declaration of every scene key: type, default, unit, range and a one-line description.
+
+This table drives the loader (:mod:`warp_sph.scene`), its error messages and the ``--help-scene``
+reference, so they cannot drift apart.
+"""
+
+from dataclasses import dataclass, field
+from typing import Any
+
+REQUIRED = object()
+
+
+@dataclass(frozen=True)
+class Key:
+    """One scene key.
+
+    Attributes:
+        kind: ``float``, ``int``, ``bool``, ``str``, ``vector`` (``dimensions`` numbers), ``choice``,
+            ``choices`` (a list of choices), ``section`` (a mapping of keys), ``blocks`` (a list of
+            sections) or ``variants`` (a list of sections picked by their ``type``).
+        doc: One-line description.
+        default: Default value, or REQUIRED.
+        unit: SI unit, for the reference and messages.
+        low: Smallest allowed value (numbers), or None.
+        high: Largest allowed value, or None.
+        low_open: True if ``low`` itself is not allowed.
+        choices: Allowed names for ``choice`` and ``choices``.
+        auto: True if the string ``auto`` is accepted (the solver then derives the value).
+        keys: Sub-keys of ``section`` and ``blocks``.
+        variants: For ``variants``: type name -> sub-keys.
+        min_items: Fewest list items for ``blocks``, ``variants`` and ``choices``.
+    """
+
+    kind: str
+    doc: str
+    default: Any = REQUIRED
+    unit: str = ""
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    choices: tuple = ()
+    auto: bool = False
+    keys: dict = field(default_factory=dict)
+    variants: dict = field(default_factory=dict)
+    min_items: int = 0
+
+
+KERNEL_NAMES = ("lucy", "cubic_spline", "quartic_spline", "quintic_spline", "wendland_c2", "wendland_c4")
+FORMATS = ("vtk", "usd")
+
+_BOUNDARY_COMMON = {
+    "min": Key("vector", "lower corner of the inside (tank) or of the solid (box)", unit="m"),
+    "max": Key("vector", "upper corner of the inside (tank) or of the solid (box)", unit="m"),
+    "layers": Key(
+        "int", "layers of boundary particles; auto covers the kernel support", default="auto", low=1, high=20, auto=True
+    ),
+}
+
+SCENE = Key(
+    "section",
+    "a warp_sph scene",
+    keys={
+        "name": Key("str", "name of the case, used in output and messages", default=""),
+        "dimensions": Key("choice", "number of space dimensions", choices=(2, 3)),
+        "particle_spacing": Key("float", "initial particle spacing dp", unit="m", low=0.0, low_open=True),
+        "domain": Key(
+            "section",
+            "box the fluid must stay inside; a fluid particle leaving it stops the run",
+            keys={
+                "min": Key("vector", "lower corner", unit="m"),
+                "max": Key("vector", "upper corner", unit="m"),
+            },
+        ),
+        "gravity": Key("vector", "gravitational acceleration", default=None, unit="m/s^2"),
+        "material": Key(
+            "section",
+            "the fluid",
+            default={},
+            keys={
+                "density": Key("float", "reference density rho0", default=1000.0, unit="kg/m^3", low=0.0, low_open=True),
+                "viscosity": Key("float", "kinematic viscosity nu", default=1.0e-6, unit="m^2/s", low=0.0),
+            },
+        ),
+        "solver": Key(
+            "section",
+            "numerical method",
+            default={},
+            keys={
+                "kernel": Key("choice", "smoothing kernel", default="wendland_c2", choices=KERNEL_NAMES),
+                "smoothing_ratio": Key(
+                    "float",
+                    "h / dp; auto gives every kernel a support of about 2.6 dp (quintic 3 dp)",
+                    default="auto",
+                    low=0.5,
+                    high=4.0,
+                    auto=True,
+                ),
+                "sound_speed": Key(
+                    "float",
+                    "reference speed of sound c0; auto = 10 max(sqrt(|g| H), |v0|), H the highest fluid column",
+                    default="auto",
+                    unit="m/s",
+                    low=0.0,
+                    low_open=True,
+                    auto=True,
+                ),
+                "density_diffusion": Key("float", "delta-SPH coefficient delta", default=0.1, low=0.0, high=1.0),
+                "density_diffusion_model": Key(
+                    "choice",
+                    "delta-SPH form: fourtakas (hydrostatic part removed), molteni (original) or none",
+                    default="fourtakas",
+                    choices=("fourtakas", "molteni", "none"),
+                ),
+                "artificial_viscosity": Key(
+                    "float", "Monaghan artificial viscosity alpha", default=0.01, low=0.0, high=10.0
+                ),
+                "viscosity_model": Key(
+                    "choice",
+                    "artificial (Monaghan 1992) or laminar (Morris 1997, uses material.viscosity)",
+                    default="artificial",
+                    choices=("artificial", "laminar"),
+                ),
+                "density_model": Key(
+                    "choice",
+                    "continuity (with delta-SPH) or summation",
+                    default="continuity",
+                    choices=("continuity", "summation"),
+                ),
+                "cfl": Key("float", "CFL number of the adaptive time step", default=0.2, low=0.0, high=1.0, low_open=True),
+                "integrator": Key("choice", "time integration scheme", default="symplectic", choices=("symplectic",)),
+            },
+        ),
+        "fluid_blocks": Key(
+            "blocks",
+            "boxes filled with fluid particles on a lattice of spacing dp",
+            min_items=1,
+            keys={
+                "min": Key("vector", "lower corner", unit="m"),
+                "max": Key("vector", "upper corner", unit="m"),
+                "velocity": Key("vector", "initial velocity", default=None, unit="m/s"),
+            },
+        ),
+        "boundaries": Key(
+            "variants",
+            "walls made of boundary particles",
+            default=[],
+            variants={
+                "tank": {
+                    **_BOUNDARY_COMMON,
+                    "open_top": Key("bool", "leave out the wall above the fluid (against gravity)", default=False),
+                },
+                "box": dict(_BOUNDARY_COMMON),
+            },
+        ),
+        "time": Key(
+            "section",
+            "simulated time",
+            keys={
+                "end": Key("float", "simulated time to reach", unit="s", low=0.0, low_open=True),
+                "dt_min": Key(
+                    "float",
+                    "a time step below this stops the run as unstable",
+                    default=1.0e-9,
+                    unit="s",
+                    low=0.0,
+                    low_open=True,
+                ),
+            },
+        ),
+        "output": Key(
+            "section",
+            "what is written",
+            default={},
+            keys={
+                "directory": Key("str", "output directory, relative to the scene file", default="out/{name}"),
+                "fps": Key("float", "frames written per simulated second", default=50.0, unit="1/s", low=0.0, low_open=True),
+                "formats": Key("choices", "exporters to run", default=["vtk", "usd"], choices=FORMATS, min_items=0),
+            },
+        ),
+    },
+)
+
+
+def describe(key: Key = SCENE, path: str = "", indent: int = 0) -> list:
+    """Lines of the scene reference (``python -m warp_sph --help-scene``)."""
+    lines = []
+    pad = "  " * indent
+    items = list(key.keys.items())
+    if key.kind == "variants":
+        for tname, sub in key.variants.items():
+            lines.append(f"{pad}- type: {tname}")
+            lines.extend(describe(Key("section", "", keys=sub), path, indent + 1))
+        return lines
+    for name, sub in items:
+        bits = [sub.kind]
+        if sub.unit:
+            bits.append(f"[{sub.unit}]")
+        if sub.choices:
+            bits.append("one of " + ", ".join(str(c) for c in sub.choices))
+        if sub.low is not None or sub.high is not None:
+            lo = "" if sub.low is None else ("(" if sub.low_open else "[") + f"{sub.low:g}"
+            hi = "" if sub.high is None else f"{sub.high:g}]"
+            bits.append(f"range {lo or '(-inf'}, {hi or 'inf)'}")
+        if sub.default is REQUIRED:
+            bits.append("required")
+        elif sub.kind not in ("section", "blocks", "variants"):
+            bits.append(f"default {sub.default if sub.default is not None else 'zero vector'}")
+        lines.append(f"{pad}{name}: {sub.doc}  ({'; '.join(bits)})")
+        if sub.kind in ("section", "blocks", "variants"):
+            lines.extend(describe(sub, f"{path}{name}.", indent + 1))
+    return lines

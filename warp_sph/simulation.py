@@ -1,0 +1,194 @@
+"""The public driver: a scene built on a device, advanced step by step or to a time, read as NumPy."""
+
+import math
+import time as _time
+
+import numpy as np
+import warp as wp
+
+from warp_sph.builder import build
+from warp_sph.scene import Scene, load_scene
+from warp_sph.solver import Solver
+from warp_sph.state import State
+
+# Steps between two blow-up checks; frames are always checked before they are written.
+CHECK_INTERVAL = 25
+
+
+class SimulationError(RuntimeError):
+    """The run became unphysical (non-finite values, fluid leaving the domain, a collapsing time step)."""
+
+
+def default_device() -> str:
+    """``cuda:0`` when Warp sees a GPU, else ``cpu``."""
+    return "cuda:0" if wp.is_cuda_available() else "cpu"
+
+
+class Simulation:
+    """A WCSPH simulation of one scene on one device.
+
+    Args:
+        scene: A :class:`~warp_sph.scene.Scene`, a path to a YAML file, or a scene dict.
+        device: Warp device name (``cpu``, ``cuda:0``); default: the GPU if there is one.
+
+    Example:
+        >>> sim = Simulation("scenes/dam_break_2d.yaml", device="cpu")
+        >>> sim.run(0.1, on_frame=lambda s, k: print(k, s.time))
+        >>> sim.fluid()["position"].shape
+    """
+
+    def __init__(self, scene, device=None):
+        wp.config.quiet = True
+        wp.init()
+        self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
+        self.device = wp.get_device(device or default_device())
+        self.model = build(self.scene)
+        self.solver = Solver(self.model, self.scene.solver, self.scene.material.viscosity, self.device)
+        n = len(self.model.positions)
+        self.state = State(n, self.device)
+        self._next = State(n, self.device)
+        self.state.upload(self.model.positions, self.model.velocities, self.model.densities)
+        self.time = 0.0
+        self.steps = 0
+        self.solver.prepare(self.state)
+        self.dt = self.solver.stable_dt()
+        self.wall_time = 0.0
+
+    # --- sizes ---------------------------------------------------------------------------------------
+    @property
+    def n_fluid(self) -> int:
+        return self.model.n_fluid
+
+    @property
+    def n_boundary(self) -> int:
+        return self.model.n_boundary
+
+    # --- advancing -----------------------------------------------------------------------------------
+    def step(self, max_dt: float = math.inf) -> float:
+        """Advances one adaptive time step, at most ``max_dt`` [s]. Returns the step taken [s]."""
+        dt = min(self.dt, max_dt)
+        if not dt >= self.scene.time.dt_min:
+            self._fail_dt(dt)
+        self.solver.step(self.state, self._next, dt)
+        self.state, self._next = self._next, self.state
+        self.time += dt
+        self.steps += 1
+        self.dt = self.solver.stable_dt()
+        if self.steps % CHECK_INTERVAL == 0 or not math.isfinite(self.dt):
+            self.check()
+        return dt
+
+    def advance_to(self, t: float):
+        """Steps until the simulated time reaches ``t`` [s] exactly (the last step is shortened)."""
+        start = _time.perf_counter()
+        # Relative tolerance so float round-off never leaves a sliver step.
+        while self.time < t * (1.0 - 1e-12) - 1e-15:
+            remaining = t - self.time
+            # Split the remainder evenly when it is a little over one step, to avoid a tiny last step.
+            limit = remaining if remaining <= self.dt else min(self.dt, max(0.5 * remaining, remaining - self.dt))
+            self.step(limit)
+        self.time = max(self.time, t)
+        self.wall_time += _time.perf_counter() - start
+
+    def run(self, end_time=None, on_frame=None, fps=None):
+        """Runs to ``end_time`` [s] (default: the scene's), calling ``on_frame(sim, index)`` at each frame.
+
+        Frames fall at ``index / fps`` (default fps: the scene's ``output.fps``), frame 0 being the start.
+        """
+        end = self.scene.time.end if end_time is None else float(end_time)
+        fps = self.scene.output.fps if fps is None else float(fps)
+        n_frames = int(math.floor(end * fps + 1e-9))
+        first = int(math.floor(self.time * fps + 1e-9))
+        if on_frame is not None and first == 0 and self.steps == 0:
+            self.check()
+            on_frame(self, 0)
+        for k in range(max(first, 0) + 1, n_frames + 1):
+            self.advance_to(k / fps)
+            self.check()
+            if on_frame is not None:
+                on_frame(self, k)
+        if self.time < end:
+            self.advance_to(end)
+            self.check()
+
+    # --- checks --------------------------------------------------------------------------------------
+    def check(self):
+        """Raises :class:`SimulationError` if any fluid value is non-finite or a particle left the domain."""
+        bad, first_bad, out, first_out = self.solver.check(self.state)
+        if bad == 0 and out == 0:
+            return
+        x = self.state.position.numpy()[: self.n_fluid]
+        where = f"at t = {self.time:.6g} s, step {self.steps}"
+        cause = (
+            f"the time step ({self.dt:.3g} s) may be too large for the sound speed c0 = {self.model.c0:.3g} m/s, "
+            "or the scene's velocities exceed what c0 resolves (Mach > 0.1); raise solver.sound_speed or lower "
+            "solver.cfl"
+        )
+        if bad:
+            ids = self._first_ids(~np.isfinite(x).all(axis=1), first_bad)
+            raise SimulationError(
+                f"simulation blew up {where}: {bad} fluid particle(s) have non-finite position, velocity or "
+                f"density (first ids {ids}); likely cause: {cause}"
+            )
+        d = self.model.dimensions
+        lo, hi = self.model.domain_min[:d], self.model.domain_max[:d]
+        mask = np.any((x[:, :d] < lo) | (x[:, :d] > hi), axis=1)
+        ids = self._first_ids(mask, first_out)
+        sample = "; ".join(f"{i}: {np.round(x[i, :d], 5).tolist()}" for i in ids)
+        box = np.round(x[mask][:, :d].min(axis=0), 5).tolist(), np.round(x[mask][:, :d].max(axis=0), 5).tolist()
+        raise SimulationError(
+            f"fluid left the domain {where}: {out} particle(s) outside domain {lo.tolist()}..{hi.tolist()} "
+            f"(their bounding box {box[0]}..{box[1]}; first ids and positions {sample}); likely cause: a wall "
+            f"missing or too thin, the domain too small for the flow, or {cause}"
+        )
+
+    @staticmethod
+    def _first_ids(mask, first, k=3):
+        ids = np.flatnonzero(mask)[:k].tolist()
+        return ids or ([first] if first >= 0 else [])
+
+    def _fail_dt(self, dt):
+        raise SimulationError(
+            f"time step collapsed at t = {self.time:.6g} s, step {self.steps}: dt = {dt:.3g} s is below "
+            f"time.dt_min = {self.scene.time.dt_min:.3g} s; the flow is becoming unstable (particles too close "
+            "or accelerations too large): lower solver.cfl or check the geometry"
+        )
+
+    # --- reading -------------------------------------------------------------------------------------
+    def fluid(self) -> dict:
+        """Fluid particles as NumPy arrays: ``position`` (n, d) [m], ``velocity`` (n, d) [m/s],
+        ``density`` (n,) [kg/m^3], ``pressure`` (n,) [Pa]."""
+        return self._arrays(slice(0, self.n_fluid))
+
+    def boundary(self) -> dict:
+        """Boundary particles as NumPy arrays (same keys as :meth:`fluid`)."""
+        return self._arrays(slice(self.n_fluid, None))
+
+    def _arrays(self, sl):
+        d = self.model.dimensions
+        rho = self.state.density.numpy()[sl]
+        return {
+            "position": self.state.position.numpy()[sl, :d],
+            "velocity": self.state.velocity.numpy()[sl, :d],
+            "density": rho,
+            "pressure": self.solver.pressure(rho),
+        }
+
+    def summary(self) -> dict:
+        """Sizes and counters of the run, as written to ``run.json``."""
+        m = self.model
+        return {
+            "scene": self.scene.name,
+            "dimensions": m.dimensions,
+            "particles_fluid": int(m.n_fluid),
+            "particles_boundary": int(m.n_boundary),
+            "particle_spacing": m.dp,
+            "smoothing_length": m.h,
+            "kernel": self.scene.solver.kernel,
+            "sound_speed": m.c0,
+            "steps": int(self.steps),
+            "simulated_time": float(self.time),
+            "wall_time_s": float(self.wall_time),
+            "device": str(self.device),
+            "device_name": self.device.name,
+        }
