@@ -22,7 +22,6 @@ viscosity, diffusion and time-step constants mean the same for every kernel; eta
 """
 
 import warp as wp
-
 from warp_sph.kernels.smoothing import KernelParams, kernel_dwdr, kernel_w
 
 DIFFUSION_NONE = wp.constant(0)

@@ -13,8 +13,8 @@ import math
 import numpy as np
 import pytest
 import warp as wp
-
 from warp_sph.kernels import smoothing as ks
+
 from warp_sph.smoothing import KERNELS, kernel_params
 
 SURFACE = {1: 2.0, 2: 2.0 * math.pi, 3: 4.0 * math.pi}

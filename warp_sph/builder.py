@@ -1,8 +1,10 @@
 """Host-side builder: turns a validated scene into particles and solver constants, once, before upload.
 
-Particle layout: fluid first, then boundary particles. Lattices are aligned on each block's lower corner
-with particles at ``min + (i + 1/2) dp``, so a block of length L holds floor(L / dp) particles per axis and
-its particles stay inside it, and a tank's first wall layer lies dp/2 outside its inside face.
+Particle layout: fluid first, then boundary particles. Every block (fluid block, tank inside, solid box)
+is filled with n = round(L / dp) particles per axis at spacing s = L / n, centred in their cells
+(``min + (i + 1/2) s``), so a block is filled from face to face whatever its size; s differs from dp by at
+most dp / (2n). A tank's wall layers continue its inside lattice outward, the first one half a spacing
+outside each inside face, so fluid that fills a tank meets its walls at the spacing it has inside.
 """
 
 import math
@@ -69,8 +71,16 @@ class Model:
         return self.rho0 * (1.0 + self.rho0 * g * np.maximum(depth, 0.0) / self.b_tait) ** (1.0 / GAMMA)
 
 
-def _lattice(lo, counts, dp, dims):
-    axes = [lo[a] + (np.arange(counts[a]) + 0.5) * dp for a in range(dims)]
+def _fit(lo, hi, dp):
+    """Particles per axis and the spacing that fills [lo, hi] exactly."""
+    length = np.asarray(hi, dtype=np.float64) - np.asarray(lo, dtype=np.float64)
+    counts = np.maximum(1, np.round(length / dp)).astype(np.int64)
+    return counts, length / counts
+
+
+def _lattice(lo, hi, dp, dims):
+    counts, spacing = _fit(lo, hi, dp)
+    axes = [lo[a] + (np.arange(counts[a]) + 0.5) * spacing[a] for a in range(dims)]
     grid = np.meshgrid(*axes, indexing="ij")
     return np.stack([g.ravel() for g in grid], axis=1)
 
@@ -122,29 +132,28 @@ def _boundary_particles(scene: Scene, dp: float, layers_auto: int):
     up = _up_axis(scene)
     chunks, owners = [], []
     for bi, b in enumerate(scene.boundaries):
-        lo = np.array(b.min)
-        length = np.array(b.max) - lo
+        lo, hi = np.array(b.min), np.array(b.max)
         layers = layers_auto if b.layers == "auto" else b.layers
+        n_in, spacing = _fit(lo, hi, dp)
         if b.type == "tank":
-            # Inside rounded up to whole spacings, so walls never cut into the inside.
-            n_in = np.ceil(length / dp - 1e-6).astype(np.int64)
             idx = _index_lattice(-layers * np.ones(d, np.int64), n_in + layers, d)
             outside = np.any((idx < 0) | (idx >= n_in), axis=1)
             if b.open_top:
                 outside &= idx[:, up] < n_in[up]
             idx = idx[outside]
+            # The inside's lattice continued outward, so fluid filling the tank sees one uniform lattice.
+            pts = lo + (idx + 0.5) * spacing
         else:
-            n_in = np.floor(length / dp + 1e-6).astype(np.int64)
-            if np.any(n_in < 1):
+            if np.any(hi - lo < dp * (1 - 1e-6)):
                 raise SceneError(
-                    f"boundaries[{bi}]", f"box is thinner than one particle spacing ({dp:g} m): min {b.min} max {b.max}",
+                    f"boundaries[{bi}]",
+                    f"box is thinner than one particle spacing ({dp:g} m): min {b.min} max {b.max}",
                     scene.source,
                 )
             idx = _index_lattice(np.zeros(d, np.int64), n_in, d)
             # A solid only needs `layers` particles inward from each face; its core never meets fluid.
             shell = np.any((idx < layers) | (idx >= n_in - layers), axis=1)
-            idx = idx[shell]
-        pts = lo + (idx + 0.5) * dp
+            pts = lo + (idx[shell] + 0.5) * spacing
         if chunks:
             pts = pts[~near(pts, np.concatenate(chunks), 0.5 * dp)]
         chunks.append(pts)
@@ -180,9 +189,7 @@ def build(scene: Scene) -> Model:
 
     fluid, vel, top, blocks, block_id = [], [], [], [], []
     for bi, blk in enumerate(scene.fluid_blocks):
-        lo = np.array(blk.min)
-        counts = np.floor((np.array(blk.max) - lo) / dp + 1e-6).astype(np.int64)
-        pts = _lattice(lo, counts, dp, d)
+        pts = _lattice(np.array(blk.min), np.array(blk.max), dp, d)
         fluid.append(pts)
         vel.append(np.tile(np.array(blk.velocity), (len(pts), 1)))
         top.append(np.full(len(pts), blk.max[up]))
@@ -250,9 +257,11 @@ def build(scene: Scene) -> Model:
     depth_b = np.full(len(bnd), -1.0)
     horizontal = [a for a in range(d) if a != up]
     for lo, hi in blocks:
-        cover = np.all(
-            [(bnd[:, a] >= lo[a] - support) & (bnd[:, a] <= hi[a] + support) for a in horizontal], axis=0
-        ) if horizontal else np.ones(len(bnd), bool)
+        cover = (
+            np.all([(bnd[:, a] >= lo[a] - support) & (bnd[:, a] <= hi[a] + support) for a in horizontal], axis=0)
+            if horizontal
+            else np.ones(len(bnd), bool)
+        )
         depth_b = np.where(cover, np.maximum(depth_b, hi[up] - bnd[:, up]), depth_b)
     rho_b = np.where(depth_b > 0.0, model.hydrostatic_density(depth_b), rho0)
     model.densities = np.concatenate([rho_f, rho_b]).astype(np.float32)

@@ -254,9 +254,13 @@ def _check_geometry(scene: Scene, source: str):
         ordered(blk.min, blk.max, path)
         for a in range(d):
             if blk.max[a] - blk.min[a] < dp * (1 - 1e-9):
-                fail(path, f"is smaller than one particle spacing ({dp:g} m) along axis {a}: min {blk.min} max {blk.max}")
+                fail(
+                    path, f"is smaller than one particle spacing ({dp:g} m) along axis {a}: min {blk.min} max {blk.max}"
+                )
             if blk.min[a] < scene.domain.min[a] - eps or blk.max[a] > scene.domain.max[a] + eps:
-                fail(path, f"lies outside the domain {scene.domain.min}..{scene.domain.max}: min {blk.min} max {blk.max}")
+                fail(
+                    path, f"lies outside the domain {scene.domain.min}..{scene.domain.max}: min {blk.min} max {blk.max}"
+                )
         for j, box in boxes:
             if all(blk.min[a] < box.max[a] - eps and box.min[a] < blk.max[a] - eps for a in range(d)):
                 fail(path, f"overlaps the solid box boundaries[{j}] (min {box.min} max {box.max})")

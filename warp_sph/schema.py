@@ -77,7 +77,9 @@ SCENE = Key(
             "the fluid",
             default={},
             keys={
-                "density": Key("float", "reference density rho0", default=1000.0, unit="kg/m^3", low=0.0, low_open=True),
+                "density": Key(
+                    "float", "reference density rho0", default=1000.0, unit="kg/m^3", low=0.0, low_open=True
+                ),
                 "viscosity": Key("float", "kinematic viscosity nu", default=1.0e-6, unit="m^2/s", low=0.0),
             },
         ),
@@ -126,7 +128,9 @@ SCENE = Key(
                     default="continuity",
                     choices=("continuity", "summation"),
                 ),
-                "cfl": Key("float", "CFL number of the adaptive time step", default=0.2, low=0.0, high=1.0, low_open=True),
+                "cfl": Key(
+                    "float", "CFL number of the adaptive time step", default=0.2, low=0.0, high=1.0, low_open=True
+                ),
                 "integrator": Key("choice", "time integration scheme", default="symplectic", choices=("symplectic",)),
             },
         ),
@@ -173,7 +177,9 @@ SCENE = Key(
             default={},
             keys={
                 "directory": Key("str", "output directory, relative to the scene file", default="out/{name}"),
-                "fps": Key("float", "frames written per simulated second", default=50.0, unit="1/s", low=0.0, low_open=True),
+                "fps": Key(
+                    "float", "frames written per simulated second", default=50.0, unit="1/s", low=0.0, low_open=True
+                ),
                 "formats": Key("choices", "exporters to run", default=["vtk", "usd"], choices=FORMATS, min_items=0),
             },
         ),

@@ -165,11 +165,12 @@ class Simulation:
         return self._arrays(slice(self.n_fluid, None))
 
     def _arrays(self, sl):
+        # Copies: on the CPU .numpy() is a view of memory that the next step overwrites.
         d = self.model.dimensions
-        rho = self.state.density.numpy()[sl]
+        rho = self.state.density.numpy()[sl].copy()
         return {
-            "position": self.state.position.numpy()[sl, :d],
-            "velocity": self.state.velocity.numpy()[sl, :d],
+            "position": self.state.position.numpy()[sl, :d].copy(),
+            "velocity": self.state.velocity.numpy()[sl, :d].copy(),
             "density": rho,
             "pressure": self.solver.pressure(rho),
         }

@@ -83,7 +83,10 @@ class Solver:
 
     def _density(self, state: State):
         wp.launch(
-            kw.sum_density, self.n, inputs=[self.grid.id, self.params, state.position], outputs=[state.density],
+            kw.sum_density,
+            self.n,
+            inputs=[self.grid.id, self.params, state.position],
+            outputs=[state.density],
             device=self.device,
         )
 
@@ -113,8 +116,15 @@ class Solver:
         wp.launch(
             kw.predict_half_step,
             self.n,
-            inputs=[self.params, state_in.position, state_in.velocity, state_in.density, self._dvdt, self._drhodt,
-                    0.5 * dt],
+            inputs=[
+                self.params,
+                state_in.position,
+                state_in.velocity,
+                state_in.density,
+                self._dvdt,
+                self._drhodt,
+                0.5 * dt,
+            ],
             outputs=[self._mid.position, self._mid.velocity, self._mid.density],
             device=self.device,
         )
@@ -123,8 +133,16 @@ class Solver:
         wp.launch(
             kw.correct_full_step,
             self.n,
-            inputs=[self.params, state_in.position, state_in.velocity, state_in.density, self._mid.density,
-                    self._dvdt, self._drhodt, dt],
+            inputs=[
+                self.params,
+                state_in.position,
+                state_in.velocity,
+                state_in.density,
+                self._mid.density,
+                self._dvdt,
+                self._drhodt,
+                dt,
+            ],
             outputs=[state_out.position, state_out.velocity, state_out.density],
             device=self.device,
         )

@@ -53,7 +53,9 @@ class OutputWriter:
         f = sim.fluid()
         if self.vtk:
             self.vtk.write_frame(
-                index, sim.time, f["position"],
+                index,
+                sim.time,
+                f["position"],
                 {"velocity": f["velocity"], "density": f["density"], "pressure": f["pressure"]},
             )
         if self.usd:

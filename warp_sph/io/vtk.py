@@ -47,7 +47,7 @@ def vtp_bytes(points: np.ndarray, point_data: dict) -> bytes:
         else:
             value = value.astype(np.float32)
             comps = 1
-        pd.append(add(f" Name={quoteattr(name)} NumberOfComponents=\"{comps}\"", value))
+        pd.append(add(f' Name={quoteattr(name)} NumberOfComponents="{comps}"', value))
     arrays.append(pd)
     pts = add(' Name="Points" NumberOfComponents="3"', points)
     conn = add(' Name="connectivity"', np.arange(n, dtype=np.int64))
@@ -94,8 +94,11 @@ class VtkSeries:
         self._write_index()
 
     def _write_index(self):
-        lines = ['<?xml version="1.0"?>', '<VTKFile type="Collection" version="1.0" byte_order="LittleEndian">',
-                 "<Collection>"]
+        lines = [
+            '<?xml version="1.0"?>',
+            '<VTKFile type="Collection" version="1.0" byte_order="LittleEndian">',
+            "<Collection>",
+        ]
         for t, fname in self.entries:
             lines.append(f'<DataSet timestep="{t:.9g}" group="" part="0" file={quoteattr(fname)}/>')
         lines += ["</Collection>", "</VTKFile>", ""]

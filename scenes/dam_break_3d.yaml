@@ -1,0 +1,24 @@
+# SPHERIC Test 2 (Kleefsman et al. 2005, J. Comput. Phys. 206, 363-393): a 3D dam break hitting a box.
+# Tank 3.22 x 1.0 x 1.0 m (x along, y across, z up); water column x in [1.992, 3.22], 0.55 m high;
+# box obstacle 0.161 x 0.403 x 0.161 m. dp = 0.04 m is coarse enough for a laptop CPU (about 10k fluid
+# particles); the benchmark case of DualSPHysics is dp = 0.006 m (about 5 M particles).
+name: dam_break_3d
+dimensions: 3
+particle_spacing: 0.04            # dp [m]
+domain: {min: [0.0, 0.0, 0.0], max: [3.22, 1.0, 1.0]}
+gravity: [0.0, 0.0, -9.81]
+material: {density: 1000.0, viscosity: 1.0e-6}
+solver:
+  kernel: wendland_c2
+  smoothing_ratio: 1.3
+  sound_speed: auto               # 10 sqrt(g 0.55) = 23.2 m/s
+  density_diffusion: 0.1
+  artificial_viscosity: 0.01
+  cfl: 0.2
+fluid_blocks:
+  - {min: [1.992, 0.0, 0.0], max: [3.22, 1.0, 0.55]}
+boundaries:
+  - {type: tank, min: [0.0, 0.0, 0.0], max: [3.22, 1.0, 1.0], open_top: false}
+  - {type: box, min: [0.6635, 0.2985, 0.0], max: [0.8245, 0.7015, 0.161]}
+time: {end: 1.5}
+output: {directory: out/dam_break_3d, fps: 20, formats: [vtk, usd]}

@@ -1,0 +1,231 @@
+"""End to end: the command line through a subprocess, the Python API, and refusal of bad scenes."""
+
+import copy
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from tests.conftest import REPO
+from warp_sph.cli import main
+from warp_sph.scene import SceneError, load_scene
+from warp_sph.simulation import Simulation
+
+TINY = {
+    "name": "tiny_cli",
+    "dimensions": 2,
+    "particle_spacing": 0.01,
+    "domain": {"min": [0.0, 0.0], "max": [0.2, 0.2]},
+    "gravity": [0.0, -9.81],
+    "material": {"density": 1000.0, "viscosity": 1.0e-6},
+    "solver": {"kernel": "wendland_c2", "smoothing_ratio": 1.3, "cfl": 0.2},
+    "fluid_blocks": [{"min": [0.0, 0.0], "max": [0.05, 0.1], "velocity": [0.0, 0.0]}],
+    "boundaries": [
+        {"type": "tank", "min": [0.0, 0.0], "max": [0.2, 0.2], "open_top": True},
+        {"type": "box", "min": [0.15, 0.0], "max": [0.17, 0.02]},
+    ],
+    "time": {"end": 0.04},
+    "output": {"directory": "out/tiny_cli", "fps": 50, "formats": ["vtk", "usd"]},
+}
+
+
+def _write(tmp_path, data, name="scene.yaml"):
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(data) if isinstance(data, dict) else data)
+    return p
+
+
+def test_cli_runs_a_scene_end_to_end(tmp_path):
+    scene = _write(tmp_path, TINY)
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    r = subprocess.run(
+        [sys.executable, "-m", "warp_sph", str(scene), "--device", "cpu"],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env=env,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    out = tmp_path / "out" / "tiny_cli"  # relative to the scene file
+    assert "frame    2/2" in r.stdout and "ETA" in r.stdout and "finished" in r.stdout
+    assert sorted(p.name for p in out.glob("*.vtp")) == [
+        "tiny_cli_000000.vtp",
+        "tiny_cli_000001.vtp",
+        "tiny_cli_000002.vtp",
+        "tiny_cli_boundary.vtp",
+    ]
+    assert (out / "tiny_cli.usdc").stat().st_size > 0
+    info = json.loads((out / "run.json").read_text())
+    assert info["simulated_time"] == pytest.approx(0.04) and info["status"] == "finished"
+    # --out, --end-time and --format override the scene.
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "warp_sph",
+            str(scene),
+            "--device",
+            "cpu",
+            "--out",
+            str(tmp_path / "o2"),
+            "--end-time",
+            "0.02",
+            "--format",
+            "vtk",
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        env=env,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    assert not list((tmp_path / "o2").glob("*.usd*")) and len(list((tmp_path / "o2").glob("*_0*.vtp"))) == 2
+    assert json.loads((tmp_path / "o2" / "run.json").read_text())["simulated_time"] == pytest.approx(0.02)
+
+
+def test_shipped_scenes_are_valid():
+    for path in sorted((REPO / "scenes").glob("*.yaml")):
+        scene = load_scene(path)
+        assert scene.name == path.stem
+
+
+def test_python_api(tmp_path):
+    """The README example: load from a dict, step, run with a callback, read NumPy arrays, export."""
+    from warp_sph.io.output import OutputWriter
+
+    sim = Simulation(load_scene(TINY, base_dir=tmp_path), device="cpu")
+    f0 = sim.fluid()
+    assert set(f0) == {"position", "velocity", "density", "pressure"} and f0["position"].shape == (sim.n_fluid, 2)
+    dt = sim.step()
+    assert 0 < dt and sim.time == pytest.approx(dt) and sim.steps == 1
+    frames = []
+    writer = OutputWriter(sim, tmp_path / "api", ["vtk"])
+    sim.run(0.02, on_frame=lambda s, k: (frames.append((k, s.time)), writer.write_frame(s, k)), fps=100)
+    writer.close(sim.summary())
+    assert [k for k, _ in frames] == [1, 2] and frames[-1][1] == pytest.approx(0.02)
+    assert sim.time == pytest.approx(0.02)
+    # Gravity pulls the column down: its centre of mass has fallen, mass and count are unchanged.
+    f1 = sim.fluid()
+    assert f1["position"][:, 1].mean() < f0["position"][:, 1].mean()
+    assert len(f1["density"]) == sim.n_fluid and np.all(np.isfinite(f1["pressure"]))
+
+
+def _set(data, path, value):
+    d = copy.deepcopy(data)
+    node = d
+    keys = path.split(".")
+    for k in keys[:-1]:
+        node = node[int(k)] if isinstance(node, list) else node[k]
+    last = keys[-1]
+    if value is DELETE:
+        del node[last]
+    elif isinstance(node, list):
+        node[int(last)] = value
+    else:
+        node[last] = value
+    return d
+
+
+DELETE = object()
+# (change, key path the message must name, words it must contain)
+BAD = [
+    (("material.viscosty", 1e-6), "material.viscosty", "did you mean 'viscosity'"),
+    (("solver.kernal", "lucy"), "solver.kernal", "did you mean 'kernel'"),
+    (("gravty", [0, -9.81]), "gravty", "did you mean 'gravity'"),
+    (("dimensions", 4), "dimensions", "must be 2 or 3"),
+    (("dimensions", DELETE), "dimensions", "must be 2 or 3"),
+    (("particle_spacing", -0.01), "particle_spacing", "> 0"),
+    (("particle_spacing", 0), "particle_spacing", "> 0"),
+    (("particle_spacing", "small"), "particle_spacing", "must be a number"),
+    (("particle_spacing", DELETE), "particle_spacing", "missing required key"),
+    (("gravity", [0, -9.81, 0]), "gravity", "must have 2 components"),
+    (("gravity", "down"), "gravity", "list of 2 numbers"),
+    (("domain.min", [0.0]), "domain.min", "must have 2 components"),
+    (("domain.max", [0.0, 0.0]), "domain.max", "greater than domain.min"),
+    (("solver.kernel", "gauss"), "solver.kernel", "wendland_c2"),
+    (("solver.smoothing_ratio", 9.0), "solver.smoothing_ratio", "<= 4"),
+    (("solver.smoothing_ratio", 0.6), "solver.smoothing_ratio", "support radius"),
+    (("solver.cfl", 0.0), "solver.cfl", "> 0"),
+    (("solver.cfl", 1.5), "solver.cfl", "<= 1"),
+    (("solver.viscosity_model", "sps"), "solver.viscosity_model", "artificial, laminar"),
+    (("solver.sound_speed", -3.0), "solver.sound_speed", "> 0"),
+    (("material.density", 0.0), "material.density", "> 0"),
+    (("time.end", 0.0), "time.end", "> 0"),
+    (("time.end", -1.0), "time.end", "> 0"),
+    (("time", DELETE), "time", "missing required key"),
+    (("output.formats", ["vtk", "obj"]), "output.formats", "unknown name 'obj'"),
+    (("output.fps", 0), "output.fps", "> 0"),
+    (("fluid_blocks", []), "fluid_blocks", "at least 1"),
+    (("fluid_blocks.0.max", [0.05, 0.3]), "fluid_blocks[0]", "outside the domain"),
+    (("fluid_blocks.0.max", [0.005, 0.1]), "fluid_blocks[0]", "smaller than one particle spacing"),
+    (("fluid_blocks.0.max", [0.16, 0.1]), "fluid_blocks[0]", "overlaps the solid box boundaries[1]"),
+    (("fluid_blocks.0.velocity", [1.0]), "fluid_blocks[0].velocity", "must have 2 components"),
+    (("fluid_blocks.0.colour", "blue"), "fluid_blocks[0].colour", "unknown key"),
+    (("boundaries.0.type", "cylinder"), "boundaries[0].type", "tank, box"),
+    (("boundaries.1.open_top", True), "boundaries[1].open_top", "unknown key"),
+    (("boundaries.0.open_top", "yes"), "boundaries[0].open_top", "true or false"),
+    (("boundaries.0.layers", 0), "boundaries[0].layers", ">= 1"),
+    (("boundaries.1.max", [0.155, 0.02]), "boundaries[1]", "thinner than one particle spacing"),
+    (("boundaries.0.min", [0.01, 0.0]), "fluid_blocks[0]", "inside a wall"),
+]
+
+
+@pytest.mark.parametrize("change,key_path,words", BAD, ids=[b[1] + ":" + b[2][:20] for b in BAD])
+def test_bad_scene_is_refused_with_key_path(tmp_path, capsys, change, key_path, words):
+    data = _set(TINY, *change)
+    scene = _write(tmp_path, data)
+    status = main([str(scene), "--device", "cpu"])
+    err = capsys.readouterr().err
+    assert status == 2
+    assert err.startswith("error: ") and f"{scene}: {key_path}" in err and words in err, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "text,words",
+    [
+        ("dimensions: 2\nparticle_spacing: [0.01\n", "YAML syntax error at line 3, column 1"),
+        ("", "the scene is empty"),
+        ("- 1\n- 2\n", "must be a mapping"),
+        ("dimensions: 2\ndimensions: 3\n", "appears twice"),
+    ],
+)
+def test_bad_file_is_refused(tmp_path, capsys, text, words):
+    scene = _write(tmp_path, text)
+    assert main([str(scene)]) == 2
+    err = capsys.readouterr().err
+    assert words in err and str(scene) in err and "Traceback" not in err
+
+
+def test_missing_file_and_directory_are_refused(tmp_path, capsys):
+    assert main([str(tmp_path / "nope.yaml")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    assert main([str(tmp_path)]) == 2
+    assert "is a directory" in capsys.readouterr().err
+
+
+def test_bad_scene_through_a_subprocess_prints_no_traceback(tmp_path):
+    scene = _write(tmp_path, _set(TINY, "material.viscosty", 1e-6))
+    r = subprocess.run([sys.executable, "-m", "warp_sph", str(scene)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert "material.viscosty: unknown key (did you mean 'viscosity'?)" in r.stderr
+
+
+def test_help_scene_lists_every_key(capsys):
+    assert main(["--help-scene"]) == 0
+    out = capsys.readouterr().out
+    for key in ("particle_spacing", "smoothing_ratio", "density_diffusion", "open_top", "formats", "[kg/m^3]"):
+        assert key in out
+
+
+def test_scene_error_is_a_value_error():
+    with pytest.raises(SceneError, match=r"solver.cfl: must be > 0"):
+        load_scene(_set(TINY, "solver.cfl", 0.0))

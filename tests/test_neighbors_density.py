@@ -1,0 +1,102 @@
+"""Layer 2: the hash-grid neighbour search equals brute force; summation density of a lattice is rho0."""
+
+import math
+
+import numpy as np
+import pytest
+import warp as wp
+from warp_sph.kernels import wcsph as kw
+
+from warp_sph.builder import Model
+from warp_sph.smoothing import KERNELS, kernel_params
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_hash_grid_neighbours_equal_brute_force(dim, device):
+    rng = np.random.default_rng(dim)
+    n = 1500
+    pts = np.zeros((n, 3), np.float32)
+    pts[:, :dim] = rng.uniform(-0.3, 0.7, size=(n, dim))  # negative coordinates too: cells below zero
+    radius = 0.08 if dim == 3 else 0.05
+    x = wp.array(pts, dtype=wp.vec3, device=device)
+    grid = wp.HashGrid(16, 16, 1 if dim == 2 else 16, device=device)  # small table: hash collisions happen
+    grid.build(x, radius)
+    width = 128
+    count = wp.zeros(n, dtype=int, device=device)
+    lists = wp.full((n, width), -1, dtype=int, device=device)
+    wp.launch(kw.list_neighbors, n, inputs=[grid.id, x, radius], outputs=[count, lists], device=device)
+    got_count = count.numpy()
+    got = lists.numpy()
+    d = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2)
+    expected = (d < radius) & ~np.eye(n, dtype=bool)
+    assert got_count.max() <= width
+    assert np.array_equal(got_count, expected.sum(axis=1))
+    for i in range(n):
+        assert set(got[i, : got_count[i]].tolist()) == set(np.flatnonzero(expected[i]).tolist())
+
+
+def _lattice_model(dim, dp, h, support, rho0=1000.0):
+    m = int(math.ceil(support / dp)) + 3
+    ax = (np.arange(-m, m + 1)) * dp
+    grids = np.meshgrid(*([ax] * dim), indexing="ij")
+    pts = np.zeros((grids[0].size, 3), np.float32)
+    for a in range(dim):
+        pts[:, a] = grids[a].ravel()
+    return pts, Model(
+        positions=pts,
+        velocities=np.zeros_like(pts),
+        densities=np.full(len(pts), rho0, np.float32),
+        n_fluid=len(pts),
+        dimensions=dim,
+        dp=dp,
+        h=h,
+        support=support,
+        mass=rho0 * dp**dim,
+        rho0=rho0,
+        c0=10.0,
+        b_tait=rho0 * 100.0 / 7.0,
+        gravity=np.zeros(3),
+        up_axis=dim - 1,
+        domain_min=np.full(3, -1e30),
+        domain_max=np.full(3, 1e30),
+        fluid_height=1.0,
+    )
+
+
+@pytest.mark.parametrize("name", list(KERNELS))
+@pytest.mark.parametrize("dim", [2, 3])
+def test_summation_density_of_lattice_is_rho0(name, dim, device):
+    """rho_i = sum_j m W_ij with m = rho0 dp^d equals rho0 (sum_j dp^d W_ij) for interior particles.
+
+    At each kernel's default h/dp (1.3 for the 2h-support kernels) on a lattice through the particle:
+    B-splines and Lucy within 5e-3 (reference README: about 5e-3 for h/dx >= 1.2); Wendland kernels are
+    smoother and sum less exactly on a lattice (README: 1e-2 needs h/dx >= 1.5): measured 8.5e-3 to
+    1.05e-2 at 1.3, so 1.2e-2.
+    """
+    from warp_sph.solver import make_params
+
+    dp = 0.01
+    info = KERNELS[name]
+    h = info.default_ratio * dp
+    pts, model = _lattice_model(dim, dp, h, info.support * h)
+    cfg = type(
+        "S",
+        (),
+        dict(
+            kernel=name,
+            density_diffusion=0.0,
+            density_diffusion_model="none",
+            artificial_viscosity=0.0,
+            viscosity_model="artificial",
+        ),
+    )
+    params = make_params(model, cfg, 0.0)
+    x = wp.array(pts, dtype=wp.vec3, device=device)
+    grid = wp.HashGrid(32, 32, 32 if dim == 3 else 1, device=device)
+    grid.build(x, params.kernel.support)
+    rho = wp.zeros(len(pts), dtype=float, device=device)
+    wp.launch(kw.sum_density, len(pts), inputs=[grid.id, params, x], outputs=[rho], device=device)
+    centre = np.argmin(np.linalg.norm(pts, axis=1))
+    tol = 1.2e-2 if name.startswith("wendland") else 5e-3
+    assert abs(rho.numpy()[centre] / 1000.0 - 1.0) < tol
+    assert kernel_params(name, dim, h).support == pytest.approx(params.kernel.support)

@@ -1,0 +1,97 @@
+"""Layer 3: physics against analytic and experimental references, at resolutions that fit CI."""
+
+import numpy as np
+import pytest
+
+from tests.conftest import DATA
+from warp_sph.scene import load_scene
+from warp_sph.simulation import Simulation
+
+G = 9.81
+RHO0 = 1000.0
+
+
+def _still_water(dp, depth=0.3, width=0.3):
+    return load_scene(
+        {
+            "dimensions": 2,
+            "particle_spacing": dp,
+            "domain": {"min": [0.0, 0.0], "max": [width, 2 * depth]},
+            "gravity": [0.0, -G],
+            "fluid_blocks": [{"min": [0.0, 0.0], "max": [width, depth]}],
+            "boundaries": [{"type": "tank", "min": [0.0, 0.0], "max": [width, 2 * depth], "open_top": True}],
+            "time": {"end": 1.5},
+        }
+    )
+
+
+def test_still_water_stays_still_and_hydrostatic(device):
+    """Tank of depth H = 0.3 m at dp = H/20. Reference: p(y) = rho0 g (H - y) (hydrostatics).
+
+    After 1 s (about 6 sqrt(H/g), when the start-up transient of the lattice has passed). Single particles
+    carry WCSPH's acoustic pressure noise, so the profile is compared as a probe sees it: the mean pressure
+    of each layer of particles 2 dp thick against rho0 g (H - y) at the layer's mean height. Bounds: max
+    speed 6 % of sqrt(g H), per-particle mean error 2 %, layer-mean error 5 % of rho0 g H (measured values
+    are printed by ``-s``; the layer error, 1.8-3.3 %, is a slowly damped acoustic oscillation of the
+    column). No particle may enter a wall; particle count and mass are conserved
+    (constant-mass particles: none may be lost or become non-finite).
+    """
+    H, dp = 0.3, 0.015
+    sim = Simulation(_still_water(dp, H), device=device)
+    n0 = sim.n_fluid
+    mass0 = sim.model.mass * n0
+    for t in (1.0, 1.25, 1.5):
+        sim.advance_to(t)
+        f = sim.fluid()
+        x, y = f["position"][:, 0], f["position"][:, 1]
+        speed = np.linalg.norm(f["velocity"], axis=1)
+        assert np.all(np.isfinite(f["position"])) and len(x) == n0
+        assert speed.max() < 0.06 * np.sqrt(G * H)
+        deep = y < H - 3 * dp  # below the free surface's truncated-kernel layer
+        err = np.abs(f["pressure"] - RHO0 * G * (H - y))[deep] / (RHO0 * G * H)
+        layer = np.floor(y / (2 * dp)).astype(int)
+        layer_err = [
+            abs(f["pressure"][layer == k].mean() - RHO0 * G * (H - y[layer == k].mean())) / (RHO0 * G * H)
+            for k in np.unique(layer[deep])
+        ]
+        print(
+            f"t={t}: speed {speed.max() / np.sqrt(G * H):.4f} sqrt(gH), p error mean {err.mean():.4f} "
+            f"max {err.max():.4f}, layer max {max(layer_err):.4f}"
+        )
+        assert err.mean() < 0.02 and max(layer_err) < 0.05
+        # Walls' inside faces at x = 0, x = 0.3 m, y = 0: fluid particles must stay inside.
+        assert x.min() > 0.0 and x.max() < 0.3 and y.min() > 0.0
+    assert sim.model.mass * sim.n_fluid == mass0
+
+
+def _martin_moyce_front():
+    return np.loadtxt(DATA / "martin_moyce_1952_front_n2_2.csv", delimiter=",", comments="#", skiprows=4)
+
+
+def test_dam_break_front_against_martin_moyce(device):
+    """2D collapse of a column a x 2a (a = 0.05715 m) at dp = a/20, front Z = x_max / a against
+    T = t sqrt(2 g / a) (Martin & Moyce 1952, Table 2) for T <= 2.5.
+
+    The inviscid SPH front leads the experiment at early times (the gate's release delays the measured
+    surge; every inviscid solver leads it, and the lead grows slightly with resolution): measured here
+    -2 % to +16 % at dp = a/20. Assert the lead stays within [-5 %, +20 %] and, the quantity the lag does
+    not affect, the mean front speed dZ/dT over 1.4 <= T <= 2.5 within 10 % of the experiment's.
+    """
+    scene = load_scene(DATA.parent.parent / "scenes" / "dam_break_2d.yaml")
+    a = 0.05715
+    scene.particle_spacing = a / 20
+    ref = _martin_moyce_front()
+    ref = ref[ref[:, 0] <= 2.55]
+    scale = np.sqrt(2 * G / a)
+    sim = Simulation(scene, device=device)
+    z = []
+    for T, _ in ref:
+        sim.advance_to(T / scale)
+        z.append(sim.fluid()["position"][:, 0].max() / a)
+    z = np.array(z)
+    rel = (z - ref[:, 1]) / ref[:, 1]
+    assert np.all(rel > -0.05) and np.all(rel < 0.20), rel
+    sel = ref[:, 0] >= 1.4
+    speed_sim = np.polyfit(ref[sel, 0], z[sel], 1)[0]
+    speed_exp = np.polyfit(ref[sel, 0], ref[sel, 1], 1)[0]
+    assert speed_sim == pytest.approx(speed_exp, rel=0.10)
