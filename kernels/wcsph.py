@@ -169,20 +169,25 @@ def compute_rates(
 
 
 @wp.kernel
-def sum_density(grid: wp.uint64, p: SphParams, x: wp.array[wp.vec3], rho_out: wp.array[float]):
-    """Summation density rho_i = sum_j m_j W_ij over every particle (self included).
+def sum_density(
+    grid: wp.uint64,
+    p: SphParams,
+    x: wp.array[wp.vec3],
+    floor: float,
+    rho_out: wp.array[float],
+):
+    """Summation density rho_i = max(floor, sum_j m_j W_ij) over every particle (self included).
 
-    Boundary particles are clamped to rho0 from below so that a wall never pulls fluid in.
+    The solver passes floor = rho0: the clamp (as in SPlisHSPlasH's WCSPH) removes the density deficit of
+    particles with a truncated kernel at the free surface and at walls, whose negative pressure would
+    otherwise pull them into clumps and through walls.
     """
     i = wp.tid()
     xi = x[i]
     s = float(0.0)
     for j in wp.hash_grid_query(grid, xi, p.kernel.support):
         s += kernel_w(p.kernel, wp.length(xi - x[j]))
-    r = p.mass * s
-    if i >= p.n_fluid:
-        r = wp.max(r, p.rho0)
-    rho_out[i] = r
+    rho_out[i] = wp.max(p.mass * s, floor)
 
 
 @wp.kernel

@@ -95,7 +95,8 @@ def test_summation_density_of_lattice_is_rho0(name, dim, device):
     grid = wp.HashGrid(32, 32, 32 if dim == 3 else 1, device=device)
     grid.build(x, params.kernel.support)
     rho = wp.zeros(len(pts), dtype=float, device=device)
-    wp.launch(kw.sum_density, len(pts), inputs=[grid.id, params, x], outputs=[rho], device=device)
+    # floor 0: the unclamped sum (the solver clamps at rho0 from below), so errors of either sign show.
+    wp.launch(kw.sum_density, len(pts), inputs=[grid.id, params, x, 0.0], outputs=[rho], device=device)
     centre = np.argmin(np.linalg.norm(pts, axis=1))
     tol = 1.2e-2 if name.startswith("wendland") else 5e-3
     assert abs(rho.numpy()[centre] / 1000.0 - 1.0) < tol

@@ -134,8 +134,9 @@ class Simulation:
         lo, hi = self.model.domain_min[:d], self.model.domain_max[:d]
         mask = np.any((x[:, :d] < lo) | (x[:, :d] > hi), axis=1)
         ids = self._first_ids(mask, first_out)
-        sample = "; ".join(f"{i}: {np.round(x[i, :d], 5).tolist()}" for i in ids)
-        box = np.round(x[mask][:, :d].min(axis=0), 5).tolist(), np.round(x[mask][:, :d].max(axis=0), 5).tolist()
+        sample = "; ".join(f"{i}: {np.round(x[i, :d].astype(float), 5).tolist()}" for i in ids)
+        inside = x[mask][:, :d].astype(float)
+        box = np.round(inside.min(axis=0), 5).tolist(), np.round(inside.max(axis=0), 5).tolist()
         raise SimulationError(
             f"fluid left the domain {where}: {out} particle(s) outside domain {lo.tolist()}..{hi.tolist()} "
             f"(their bounding box {box[0]}..{box[1]}; first ids and positions {sample}); likely cause: a wall "

@@ -85,7 +85,7 @@ class Solver:
         wp.launch(
             kw.sum_density,
             self.n,
-            inputs=[self.grid.id, self.params, state.position],
+            inputs=[self.grid.id, self.params, state.position, self.params.rho0],
             outputs=[state.density],
             device=self.device,
         )

@@ -1,0 +1,88 @@
+"""Solver options beyond the defaults, and runs that become unphysical stopping with a clear message."""
+
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+import yaml
+
+from tests.test_cli_api import TINY, _set
+from warp_sph.scene import load_scene
+from warp_sph.simulation import Simulation, SimulationError
+
+
+@pytest.mark.parametrize(
+    "option",
+    [
+        {"density_model": "summation"},
+        {"viscosity_model": "laminar"},
+        {"density_diffusion_model": "molteni"},
+        {"kernel": "cubic_spline", "smoothing_ratio": "auto"},
+        {"kernel": "quintic_spline", "smoothing_ratio": "auto"},
+        {"kernel": "lucy", "smoothing_ratio": "auto"},
+    ],
+    ids=lambda o: "-".join(str(v) for v in o.values()),
+)
+def test_options_run_a_column_collapse(option, device, tmp_path):
+    """Every option keeps a 5 x 10 dp column collapsing stably for 0.05 s: finite, falling, and its
+    densities within 3 % of rho0 (Mach 0.1 by construction of c0 gives density changes of about 1 %)."""
+    data = _set(TINY, "solver", dict(TINY["solver"], **option))
+    sim = Simulation(load_scene(data, base_dir=tmp_path), device=device)
+    y0 = sim.fluid()["position"][:, 1].mean()
+    sim.advance_to(0.05)
+    f = sim.fluid()
+    assert np.all(np.isfinite(f["position"])) and np.all(np.isfinite(f["density"]))
+    assert f["position"][:, 1].mean() < y0
+    assert np.all(np.abs(f["density"] / 1000.0 - 1.0) < 0.03)
+
+
+def test_laminar_viscosity_damps_motion(device, tmp_path):
+    """A block moving at 0.1 m/s in a closed box with no gravity: with nu = 1e-2 m^2/s the laminar term
+    must take kinetic energy out (the viscous time L^2/nu is 1 s here), far more than with nu = 1e-6."""
+    base = _set(TINY, "gravity", [0.0, 0.0])
+    base = _set(base, "boundaries", [{"type": "tank", "min": [0.0, 0.0], "max": [0.1, 0.1]}])
+    base = _set(base, "domain", {"min": [0.0, 0.0], "max": [0.1, 0.1]})
+    base = _set(base, "fluid_blocks", [{"min": [0.0, 0.0], "max": [0.1, 0.1], "velocity": [0.1, 0.0]}])
+    base = _set(base, "solver", dict(TINY["solver"], viscosity_model="laminar", sound_speed=2.0))
+    ke = {}
+    for nu in (1e-6, 1e-2):
+        sim = Simulation(load_scene(_set(base, "material.viscosity", nu), base_dir=tmp_path), device=device)
+        e0 = np.sum(sim.fluid()["velocity"] ** 2)
+        sim.advance_to(0.05)
+        ke[nu] = np.sum(sim.fluid()["velocity"] ** 2) / e0
+    assert ke[1e-2] < 0.9 * ke[1e-6]
+
+
+def test_fluid_leaving_the_domain_stops_with_where_and_when(tmp_path):
+    data = _set(TINY, "fluid_blocks.0.velocity", [0.0, 3.0])  # thrown upward out of the open tank
+    data = _set(data, "time.end", 0.2)
+    sim = Simulation(load_scene(data, base_dir=tmp_path), device="cpu")
+    with pytest.raises(SimulationError) as info:
+        sim.run()
+    msg = str(info.value)
+    assert "left the domain" in msg and "t = " in msg and "step" in msg and "first ids" in msg
+    assert "likely cause" in msg
+
+
+def test_blow_up_stops_the_cli_and_keeps_earlier_frames(tmp_path):
+    """A sound speed 100 times too low (Mach >> 1) with an absurd CFL number blows the run up; the command
+    exits 1 with the message, and the frames written before stay a valid series."""
+    data = _set(TINY, "solver", dict(TINY["solver"], sound_speed=0.05, cfl=1.0))
+    data = _set(data, "time.end", 1.0)
+    data = _set(data, "output.formats", ["vtk"])
+    scene = tmp_path / "blow.yaml"
+    scene.write_text(yaml.safe_dump(data))
+    r = subprocess.run(
+        [sys.executable, "-m", "warp_sph", str(scene), "--device", "cpu"], capture_output=True, text=True, timeout=300
+    )
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "error: " in r.stderr and "t = " in r.stderr and "Traceback" not in r.stderr
+    out = tmp_path / "out" / "tiny_cli"
+    sets = ET.parse(out / "tiny_cli.pvd").getroot().findall("./Collection/DataSet")
+    assert len(sets) >= 1
+    pv = pytest.importorskip("pyvista")
+    for ds in sets:
+        assert pv.read(out / ds.get("file")).n_points > 0
+    assert not list(out.glob("*.tmp"))
