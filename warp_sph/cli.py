@@ -12,6 +12,8 @@ from warp_sph.scene import SceneError, load_scene
 from warp_sph.schema import describe
 
 FORMAT_CHOICES = {"vtk": ["vtk"], "usd": ["usd"], "both": ["vtk", "usd"]}
+# Device memory per particle measured on an H100 (benchmarks/README.md): three states, rates, hash grid.
+BYTES_PER_PARTICLE = 132
 
 
 def _parser():
@@ -25,6 +27,15 @@ def _parser():
     p.add_argument("--end-time", type=float, help="simulated time to reach [s] (default: the scene's time.end)")
     p.add_argument("--format", choices=sorted(FORMAT_CHOICES), help="exporters, overriding output.formats")
     p.add_argument("--quiet", action="store_true", help="print only the summary")
+    p.add_argument("--check", action="store_true", help="validate and build the particles, print what would run, stop")
+    p.add_argument(
+        "--checkpoint-every",
+        metavar="T|Nf",
+        help="write the full solver state every T simulated seconds (rounded to frames) or every N frames ('10f')",
+    )
+    p.add_argument(
+        "--resume", metavar="DIR", help="continue the run in output directory DIR from its latest checkpoint"
+    )
     p.add_argument("--help-scene", action="store_true", help="print every scene key with its type, unit and default")
     return p
 
@@ -62,40 +73,85 @@ def main(argv=None) -> int:
         print("Scene keys (YAML); vectors have `dimensions` components:\n")
         print("\n".join(describe()))
         return 0
-    if not args.scene:
+    if not args.scene and not args.resume:
         _parser().print_usage(sys.stderr)
         print("error: a scene file is required", file=sys.stderr)
         return 2
     try:
-        scene = load_scene(args.scene)
+        scene = load_scene(args.scene) if args.scene else None
         if args.end_time is not None and not args.end_time > 0.0:
-            raise SceneError("--end-time", f"must be > 0 s, got {args.end_time!r}", args.scene)
+            raise SceneError("--end-time", f"must be > 0 s, got {args.end_time!r}", args.scene or "command line")
+        if args.checkpoint_every is not None:
+            _checkpoint_frames(args.checkpoint_every, 1.0)
     except SceneError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     return run(scene, args)
 
 
+def _checkpoint_frames(value: str, fps: float) -> int:
+    """Frames between checkpoints from ``--checkpoint-every`` (seconds, or frames with an ``f`` suffix)."""
+    try:
+        if value.endswith("f"):
+            frames = int(value[:-1])
+        else:
+            seconds = float(value)
+            if not seconds > 0.0:
+                raise ValueError
+            frames = max(1, round(seconds * fps))
+        if frames < 1:
+            raise ValueError
+    except ValueError:
+        raise SceneError(
+            "--checkpoint-every", f"must be a time > 0 [s] or a frame count like '10f', got {value!r}", "command line"
+        ) from None
+    return frames
+
+
 def run(scene, args) -> int:
     # Imported after validation so that a bad scene is refused without starting Warp.
     import math
 
+    from warp_sph import checkpoint
     from warp_sph.io.output import OutputWriter, resolve_directory
     from warp_sph.simulation import Simulation, SimulationError, default_device
 
-    if args.end_time is not None:
-        scene.time.end = float(args.end_time)
-    formats = FORMAT_CHOICES[args.format] if args.format else scene.output.formats
     device = args.device or default_device()
     try:
-        sim = Simulation(scene, device=device)
+        if args.resume:
+            latest = checkpoint.latest(args.resume)
+            if latest is None:
+                print(
+                    f"error: {args.resume}: no checkpoint to resume from (none in {checkpoint.FOLDER}/)",
+                    file=sys.stderr,
+                )
+                return 2
+            sim = Simulation.from_checkpoint(latest, device=device)
+            scene = sim.scene
+        else:
+            sim = Simulation(scene, device=device)
     except SceneError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    except (RuntimeError, ValueError) as err:
+    except (RuntimeError, ValueError, OSError) as err:
         print(f"error: cannot start on device {device!r}: {err}", file=sys.stderr)
         return 2
-    out_dir = resolve_directory(scene, args.out)
+    if args.end_time is not None:
+        scene.time.end = float(args.end_time)
+    formats = FORMAT_CHOICES[args.format] if args.format else scene.output.formats
+    out_dir = resolve_directory(scene, args.resume or args.out)
+    every = _checkpoint_frames(args.checkpoint_every, scene.output.fps) if args.checkpoint_every else None
+    if args.check:
+        n = sim.n_fluid + sim.n_boundary
+        print(
+            f"{scene.name}: valid. {sim.model.dimensions}D, {sim.n_fluid} fluid + {sim.n_boundary} boundary particles, "
+            f"dp = {sim.model.dp:g} m, h = {sim.model.h:g} m ({scene.solver.kernel}, support {sim.model.support:g} m), "
+            f"c0 = {sim.model.c0:.4g} m/s, first dt = {sim.dt:.3g} s, about {sim.model.fluid_height:g} m of water; "
+            f"end time {scene.time.end:g} s (about {scene.time.end / sim.dt:.0f} steps), "
+            f"{int(scene.time.end * scene.output.fps + 1e-9) + 1} frames as {', '.join(formats) or 'nothing'} to "
+            f"{out_dir}; estimated device memory {n * BYTES_PER_PARTICLE / 2**20:.1f} MiB."
+        )
+        return 0
     end = scene.time.end
     n_frames = int(math.floor(end * scene.output.fps + 1e-9))
     if not args.quiet:
@@ -106,7 +162,7 @@ def run(scene, args) -> int:
             flush=True,
         )
     try:
-        writer = OutputWriter(sim, out_dir, formats)
+        writer = OutputWriter(sim, out_dir, formats, resume=bool(args.resume))
     except OSError as err:
         print(f"error: cannot write to output directory {out_dir}: {err}", file=sys.stderr)
         return 2
@@ -114,6 +170,8 @@ def run(scene, args) -> int:
 
     def on_frame(s, k):
         writer.write_frame(s, k)
+        if every and k > 0 and k % every == 0:
+            writer.checkpoint(s, k)
         progress(s, k)
 
     status, reason = 0, "finished"
@@ -122,6 +180,9 @@ def run(scene, args) -> int:
     except SimulationError as err:
         print(f"error: {err}", file=sys.stderr)
         status, reason = 1, "failed"
+    except OSError as err:
+        print(f"error: writing output in {out_dir} failed at t = {sim.time:.6g} s: {err}", file=sys.stderr)
+        status, reason = 1, "output failed"
     except KeyboardInterrupt:
         print(f"interrupted at t = {sim.time:.6g} s, step {sim.steps}", file=sys.stderr)
         status, reason = 130, "interrupted"

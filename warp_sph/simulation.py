@@ -53,6 +53,30 @@ class Simulation:
         self.solver.prepare(self.state)
         self.dt = self.solver.stable_dt()
         self.wall_time = 0.0
+        self.resumed_frame = None
+
+    @classmethod
+    def from_checkpoint(cls, path, device=None) -> "Simulation":
+        """Rebuilds a simulation from a checkpoint written by :func:`warp_sph.checkpoint.save`."""
+        import pathlib
+
+        from warp_sph import checkpoint
+
+        meta, arrays = checkpoint.load(path)
+        scene = load_scene(meta["scene"], base_dir=pathlib.Path(meta["base_dir"]))
+        scene.source = meta["source"]
+        sim = cls(scene, device=device)
+        if len(arrays["position"]) != len(sim.model.positions):
+            raise ValueError(
+                f"{path}: checkpoint holds {len(arrays['position'])} particles, the scene builds "
+                f"{len(sim.model.positions)}"
+            )
+        sim.state.upload(arrays["position"], arrays["velocity"], arrays["density"])
+        sim.time, sim.dt = float(arrays["clock"][0]), float(arrays["clock"][1])
+        sim.steps = int(meta["steps"])
+        sim.wall_time = float(meta["wall_time"])
+        sim.resumed_frame = int(meta["frame"])
+        return sim
 
     # --- sizes ---------------------------------------------------------------------------------------
     @property

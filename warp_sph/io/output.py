@@ -25,9 +25,10 @@ class OutputWriter:
         sim: The simulation (for sizes, spacing, frame rate, up axis).
         directory: Output directory; created if missing.
         formats: Any of ``vtk`` and ``usd``.
+        resume: Continue the series already in ``directory`` after frame ``sim.resumed_frame``.
     """
 
-    def __init__(self, sim, directory, formats):
+    def __init__(self, sim, directory, formats, resume: bool = False):
         unknown = set(formats) - set(FORMATS)
         if unknown:
             raise ValueError(f"unknown output format(s) {sorted(unknown)} (valid: {', '.join(FORMATS)})")
@@ -40,13 +41,26 @@ class OutputWriter:
             from warp_sph.io.usd import UsdStage
 
             up = 2 if sim.model.up_axis == 2 else 1
-            self.usd = UsdStage(self.directory, name, sim.scene.output.fps, up, sim.model.dp)
+            self.usd = UsdStage(self.directory, name, sim.scene.output.fps, up, sim.model.dp, resume=resume)
         b = sim.boundary()
         if self.vtk:
             self.vtk.write_boundary(b["position"], {"density": b["density"], "pressure": b["pressure"]})
         if self.usd:
             self.usd.write_boundary(b["position"])
         self.frames = 0
+        if resume and self.vtk:
+            self.vtk.resume(sim.resumed_frame)
+            self.frames = len(self.vtk.entries)
+        elif resume:
+            self.frames = sim.resumed_frame + 1
+
+    def checkpoint(self, sim, frame: int):
+        """Writes a checkpoint after ``frame`` and saves the USD stage so far."""
+        from warp_sph import checkpoint
+
+        checkpoint.save(sim, self.directory, frame)
+        if self.usd:
+            self.usd.save()
 
     def write_frame(self, sim, index: int):
         """Writes the fluid of ``sim`` as frame ``index`` (its simulated time goes into the series)."""

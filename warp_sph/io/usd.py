@@ -29,13 +29,19 @@ class UsdStage:
         width: Point width [m] (the particle spacing).
     """
 
-    def __init__(self, directory, name: str, fps: float, up_axis: int, width: float):
+    def __init__(self, directory, name: str, fps: float, up_axis: int, width: float, resume: bool = False):
         from pxr import Sdf, Usd, UsdGeom, Vt  # imported here so runs without USD output never load pxr
 
         self._Sdf, self._UsdGeom, self._Vt = Sdf, UsdGeom, Vt
         self.path = pathlib.Path(directory) / f"{name}.usdc"
         self._tmp = self.path.with_name(self.path.name + ".tmp.usdc")
-        self.stage = Usd.Stage.CreateInMemory()
+        self.last = -1
+        if resume and self.path.exists():
+            # Continue an interrupted run: frames already in the saved stage are kept (and rewritten alike).
+            self.stage = Usd.Stage.Open(str(self.path))
+            self.last = int(self.stage.GetEndTimeCode())
+        else:
+            self.stage = Usd.Stage.CreateInMemory()
         self.stage.SetTimeCodesPerSecond(float(fps))
         self.stage.SetFramesPerSecond(float(fps))
         self.stage.SetStartTimeCode(0.0)
@@ -49,7 +55,6 @@ class UsdStage:
         api = UsdGeom.PrimvarsAPI(self.fluid)
         self._density = api.CreatePrimvar("density", Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex)
         self._pressure = api.CreatePrimvar("pressure", Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex)
-        self.last = -1
 
     def write_boundary(self, points: np.ndarray):
         """Adds the boundary particles as a static Points prim."""
@@ -68,6 +73,10 @@ class UsdStage:
         self._pressure.Set(self._Vt.FloatArray.FromNumpy(np.asarray(pressure, np.float32)), t)
         self.last = max(self.last, index)
         self.stage.SetEndTimeCode(float(max(self.last, 0)))
+
+    def save(self):
+        """Saves the stage as it is now (at checkpoints), through a temporary file and a rename."""
+        self.close()
 
     def close(self):
         """Saves the stage through a temporary file and a rename."""

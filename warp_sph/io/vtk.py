@@ -82,6 +82,19 @@ class VtkSeries:
         self.entries = []  # (time, file name)
         self.pvd_path = self.directory / f"{name}.pvd"
 
+    def resume(self, last_frame: int):
+        """Takes over an existing ``.pvd`` index, keeping the frames up to ``last_frame``."""
+        import xml.etree.ElementTree as ET
+
+        if not self.pvd_path.exists():
+            return
+        for ds in ET.parse(self.pvd_path).getroot().findall("./Collection/DataSet"):
+            fname = ds.get("file")
+            index = int(fname.rsplit("_", 1)[1].split(".")[0])
+            if index <= last_frame:
+                self.entries.append((float(ds.get("timestep")), fname))
+        self._write_index()
+
     def write_boundary(self, points: np.ndarray, point_data: dict):
         """Writes the (static) boundary particles once."""
         write_bytes_atomic(self.directory / f"{self.name}_boundary.vtp", vtp_bytes(points, point_data))

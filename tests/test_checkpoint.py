@@ -1,0 +1,137 @@
+"""Runs that stop safely and resume: checkpoints, bit-for-bit restart, determinism, killed runs, --check."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ET
+
+import pytest
+import yaml
+
+from tests.test_cli_api import TINY, _set
+
+ENV = dict(os.environ, PYTHONUNBUFFERED="1")
+
+
+def _cli(*args, timeout=300):
+    return subprocess.run(
+        [sys.executable, "-m", "warp_sph", *map(str, args), "--device", "cpu", "--quiet"],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=timeout,
+    )
+
+
+def _scene(tmp_path, **changes):
+    data = _set(TINY, "output.formats", ["vtk", "usd"])
+    data = _set(data, "time.end", 0.06)
+    for k, v in changes.items():
+        data = _set(data, k.replace("__", "."), v)
+    p = tmp_path / "scene.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+def _frames(out):
+    return [
+        (float(d.get("timestep")), d.get("file"))
+        for d in ET.parse(out / "tiny_cli.pvd").getroot().findall("./Collection/DataSet")
+    ]
+
+
+def test_resumed_run_equals_uninterrupted_run_bit_for_bit(tmp_path):
+    scene = _scene(tmp_path)
+    full, part = tmp_path / "full", tmp_path / "part"
+    assert _cli(scene, "--out", full).returncode == 0
+    r = _cli(scene, "--out", part, "--end-time", 0.04, "--checkpoint-every", "1f")
+    assert r.returncode == 0, r.stderr
+    assert sorted(p.name for p in (part / "checkpoints").iterdir()) == [
+        "checkpoint_000001.npz",
+        "checkpoint_000002.npz",
+    ]
+    r = _cli("--resume", part, "--end-time", 0.06)
+    assert r.returncode == 0, r.stderr
+    assert _frames(part) == _frames(full) and len(_frames(full)) == 4
+    for _, fname in _frames(full):
+        assert (part / fname).read_bytes() == (full / fname).read_bytes(), fname
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(part / "tiny_cli.usdc"))
+    assert stage.GetEndTimeCode() == 3.0
+    pts = UsdGeom.Points(stage.GetPrimAtPath("/World/Fluid"))
+    assert sorted(pts.GetPointsAttr().GetTimeSamples()) == [0.0, 1.0, 2.0, 3.0]
+    info = json.loads((part / "run.json").read_text())
+    assert info["simulated_time"] == pytest.approx(0.06) and info["frames"] == 4
+
+
+def test_cpu_runs_are_deterministic(tmp_path):
+    scene = _scene(tmp_path, output__formats=["vtk"])
+    for d in ("a", "b"):
+        assert _cli(scene, "--out", tmp_path / d).returncode == 0
+    for _, fname in _frames(tmp_path / "a"):
+        assert (tmp_path / "a" / fname).read_bytes() == (tmp_path / "b" / fname).read_bytes()
+
+
+def test_resume_without_checkpoint_is_refused(tmp_path):
+    r = _cli("--resume", tmp_path)
+    assert r.returncode == 2 and "no checkpoint" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_check_prints_what_would_run_and_writes_nothing(tmp_path):
+    scene = _scene(tmp_path)
+    r = subprocess.run(
+        [sys.executable, "-m", "warp_sph", str(scene), "--check", "--device", "cpu"],
+        capture_output=True,
+        text=True,
+        env=ENV,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stderr
+    for words in ("valid", "fluid", "boundary particles", "h = ", "c0 = ", "first dt = ", "MiB"):
+        assert words in r.stdout
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["sigint", "sigkill"])
+def test_stopped_run_leaves_a_readable_series(tmp_path, sig):
+    """Stop a run mid-way: every frame the .pvd names is complete, no temporary file is left named, and
+    Ctrl-C (SIGINT) also saves the USD stage and run.json with status 'interrupted' (exit 130)."""
+    pv = pytest.importorskip("pyvista")
+    scene = _scene(tmp_path, time__end=30.0, output__fps=200)
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "warp_sph", str(scene), "--device", "cpu", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=ENV,
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if (out / "tiny_cli.pvd").exists() and len(_frames(out)) >= 3:
+            break
+        time.sleep(0.05)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    frames = _frames(out)
+    assert len(frames) >= 3
+    for _, fname in frames:
+        mesh = pv.read(out / fname)
+        assert mesh.n_points > 0 and "pressure" in mesh.point_data
+    if sig == signal.SIGINT:
+        assert proc.returncode == 130 and "interrupted at t = " in err
+        assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
+        from pxr import Usd
+
+        assert Usd.Stage.Open(str(out / "tiny_cli.usdc")).GetEndTimeCode() >= 2
+
+
+def test_unwritable_output_directory_is_reported_before_the_run(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a directory")
+    r = _cli(_scene(tmp_path), "--out", blocker / "out")
+    assert r.returncode == 2 and "cannot write to output directory" in r.stderr and "Traceback" not in r.stderr
