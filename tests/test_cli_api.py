@@ -229,3 +229,10 @@ def test_help_scene_lists_every_key(capsys):
 def test_scene_error_is_a_value_error():
     with pytest.raises(SceneError, match=r"solver.cfl: must be > 0"):
         load_scene(_set(TINY, "solver.cfl", 0.0))
+
+
+def test_scene_reference_document_is_current(capsys):
+    assert main(["--help-scene"]) == 0
+    out = capsys.readouterr().out
+    doc = (REPO / "docs" / "scene_reference.md").read_text()
+    assert out.strip() in doc, "regenerate docs/scene_reference.md with python -m warp_sph --help-scene"

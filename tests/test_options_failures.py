@@ -86,3 +86,10 @@ def test_blow_up_stops_the_cli_and_keeps_earlier_frames(tmp_path):
     for ds in sets:
         assert pv.read(out / ds.get("file")).n_points > 0
     assert not list(out.glob("*.tmp"))
+
+
+def test_collapsing_time_step_stops_the_run(tmp_path):
+    data = _set(TINY, "time.dt_min", 0.5)  # any real step is smaller: the floor trips at once
+    sim = Simulation(load_scene(data, base_dir=tmp_path), device="cpu")
+    with pytest.raises(SimulationError, match=r"time step collapsed at t = 0 s, step 0: dt = .* below time.dt_min"):
+        sim.step()

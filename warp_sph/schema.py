@@ -60,7 +60,7 @@ SCENE = Key(
     "section",
     "a warp_sph scene",
     keys={
-        "name": Key("str", "name of the case, used in output and messages", default=""),
+        "name": Key("str", "name of the case, used in output file names (empty: the scene file's name)", default=""),
         "dimensions": Key("choice", "number of space dimensions", choices=(2, 3)),
         "particle_spacing": Key("float", "initial particle spacing dp", unit="m", low=0.0, low_open=True),
         "domain": Key(
@@ -209,7 +209,7 @@ def describe(key: Key = SCENE, path: str = "", indent: int = 0) -> list:
             bits.append(f"range {lo or '(-inf'}, {hi or 'inf)'}")
         if sub.default is REQUIRED:
             bits.append("required")
-        elif sub.kind not in ("section", "blocks", "variants"):
+        elif sub.kind not in ("section", "blocks", "variants") and sub.default != "":
             bits.append(f"default {sub.default if sub.default is not None else 'zero vector'}")
         lines.append(f"{pad}{name}: {sub.doc}  ({'; '.join(bits)})")
         if sub.kind in ("section", "blocks", "variants"):
