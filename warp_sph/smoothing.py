@@ -12,7 +12,6 @@ the usual WCSPH setting h = 1.3 dp for Wendland C2), except the quintic, whose s
 import math
 from dataclasses import dataclass
 
-import warp as wp
 
 from warp_sph.kernels import smoothing as ks
 
@@ -119,4 +118,4 @@ def support_radius(name: str, h: float) -> float:
     return KERNELS[name].support * h
 
 
-__all__ = ["KERNELS", "DEFAULT_KERNEL", "KernelInfo", "kernel_params", "support_radius", "wp"]
+__all__ = ["KERNELS", "DEFAULT_KERNEL", "KernelInfo", "kernel_params", "support_radius"]
