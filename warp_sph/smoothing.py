@@ -12,7 +12,6 @@ the usual WCSPH setting h = 1.3 dp for Wendland C2), except the quintic, whose s
 import math
 from dataclasses import dataclass
 
-
 from warp_sph.kernels import smoothing as ks
 
 
