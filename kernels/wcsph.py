@@ -1,6 +1,8 @@
 """Weakly-compressible SPH: rates of change, time integration and run-time checks, as Warp kernels.
 
-Particles are stored fluid first: indices [0, n_fluid) are fluid, [n_fluid, n) are boundary particles.
+Particles carry their original index in ``ids``: ids [0, n_fluid) are fluid, [n_fluid, n) boundary particles.
+Every step the solver sorts the particles by cell of a dense grid (cells of support/k) and reorders their
+arrays, so neighbours are contiguous in memory and each row of neighbouring cells is one index range.
 Boundary particles are dynamic boundary particles (Crespo et al. 2007, as in DualSPHysics): their density
 evolves by the continuity equation from fluid neighbours, they exert pressure through the Tait equation,
 and they do not move.
@@ -42,7 +44,7 @@ class SphParams:
 
     Attributes:
         kernel: The smoothing kernel.
-        n_fluid: Number of fluid particles (they come first).
+        n_fluid: Number of fluid particles (those with ids below it).
         mass: Particle mass [kg] (the same for every particle).
         rho0: Reference density [kg/m^3].
         b_tait: Tait stiffness B = rho0 c0^2 / 7 [Pa].
@@ -92,19 +94,106 @@ def sound_speed(p: SphParams, rho: float):
     return p.c0 * s * s * s
 
 
+@wp.struct
+class CellGrid:
+    """A dense grid of cells over the bounding box of every particle the run can have.
+
+    Attributes:
+        origin: Lower corner [m].
+        inv_width: 1 / cell width [1/m].
+        nx: Cells along x.
+        ny: Cells along y.
+        nz: Cells along z (1 in 2D).
+    """
+
+    origin: wp.vec3
+    inv_width: float
+    nx: int
+    ny: int
+    nz: int
+
+
+@wp.func
+def cell_coord(g: CellGrid, x: wp.vec3):
+    """Integer cell coordinates of x, clamped into the grid."""
+    c = (x - g.origin) * g.inv_width
+    return wp.vec3i(
+        wp.clamp(int(wp.floor(c[0])), 0, g.nx - 1),
+        wp.clamp(int(wp.floor(c[1])), 0, g.ny - 1),
+        wp.clamp(int(wp.floor(c[2])), 0, g.nz - 1),
+    )
+
+
+@wp.kernel
+def bin_particles(
+    g: CellGrid,
+    x: wp.array[wp.vec3],
+    keys_out: wp.array[int],
+    values_out: wp.array[int],
+    count_out: wp.array[int],
+):
+    """Cell id of every particle (the sort key), its index (the sort value), and the count per cell."""
+    i = wp.tid()
+    c = cell_coord(g, x[i])
+    cell = c[0] + g.nx * (c[1] + g.ny * c[2])
+    keys_out[i] = cell
+    values_out[i] = i
+    wp.atomic_add(count_out, cell, 1)
+
+
+@wp.kernel
+def gather_state(
+    perm: wp.array[int],
+    x: wp.array[wp.vec3],
+    v: wp.array[wp.vec3],
+    rho: wp.array[float],
+    ids: wp.array[int],
+    x_out: wp.array[wp.vec3],
+    v_out: wp.array[wp.vec3],
+    rho_out: wp.array[float],
+    ids_out: wp.array[int],
+):
+    """Reorders the particle arrays into cell order."""
+    i = wp.tid()
+    k = perm[i]
+    x_out[i] = x[k]
+    v_out[i] = v[k]
+    rho_out[i] = rho[k]
+    ids_out[i] = ids[k]
+
+
+@wp.kernel
+def gather_previous(
+    perm: wp.array[int],
+    v: wp.array[wp.vec3],
+    rho: wp.array[float],
+    v_out: wp.array[wp.vec3],
+    rho_out: wp.array[float],
+):
+    """Reorders the Verlet scheme's previous velocities and densities into cell order."""
+    i = wp.tid()
+    k = perm[i]
+    v_out[i] = v[k]
+    rho_out[i] = rho[k]
+
+
 @wp.kernel
 def compute_rates(
-    grid: wp.uint64,
+    g: CellGrid,
+    cell_start: wp.array[int],
+    reach: wp.array[float],
     p: SphParams,
     x: wp.array[wp.vec3],
     v: wp.array[wp.vec3],
     rho: wp.array[float],
+    ids: wp.array[int],
     dvdt_out: wp.array[wp.vec3],
     drhodt_out: wp.array[float],
     dt_out: wp.array[float],
 ):
     """One fused pass over neighbours: density rate, acceleration and the particle's stable time step.
 
+    Particles must be binned in ``cell_start`` (by positions at most ``reach[0]`` away from ``x``).
     ``dt_out[0]`` must hold a large value before the launch; it receives min_i of the stable step without
     the CFL factor (fluid particles only).
     """
@@ -112,7 +201,7 @@ def compute_rates(
     xi = x[i]
     vi = v[i]
     rhoi = rho[i]
-    fluid_i = i < p.n_fluid
+    fluid_i = ids[i] < p.n_fluid
     pi_r2 = tait_pressure(p, rhoi) / (rhoi * rhoi)
     ci = sound_speed(p, rhoi)
     support2 = p.kernel.support * p.kernel.support
@@ -121,40 +210,46 @@ def compute_rates(
     acc = wp.vec3(0.0)
     drho = float(0.0)
     mu_max = float(0.0)
-    for j in wp.hash_grid_query(grid, xi, p.kernel.support):
-        fluid_j = j < p.n_fluid
-        # Boundary particles interact with fluid only.
-        if j == i or not (fluid_i or fluid_j):
-            continue
-        rij = xi - x[j]
-        r2 = wp.dot(rij, rij)
-        if r2 >= support2 or r2 == 0.0:
-            continue
-        r = wp.sqrt(r2)
-        dw = kernel_dwdr(p.kernel, r)
-        grad = rij * (dw / r)
-        vj = v[j]
-        rhoj = rho[j]
-        vij = vi - vj
-        drho += p.mass * wp.dot(vij, grad)
-        if fluid_i:
-            vol_j = p.mass / rhoj
-            if p.diffusion != DIFFUSION_NONE and fluid_j:
-                drho_ji = rhoj - rhoi
-                if p.diffusion == DIFFUSION_FOURTAKAS:
-                    hyd = 1.0 + p.rho0 * wp.dot(p.gravity, -rij) / p.b_tait
-                    drho_ji -= p.rho0 * (wp.pow(wp.max(hyd, 1.0e-6), 1.0 / 7.0) - 1.0)
-                drho += diffusion_scale * drho_ji * (-r * dw) / (r2 + p.eta2) * vol_j
-            vr = wp.dot(vij, rij)
-            mu = p.h * vr / (r2 + p.eta2)
-            mu_max = wp.max(mu_max, wp.abs(mu))
-            pij = pi_r2 + tait_pressure(p, rhoj) / (rhoj * rhoj)
-            if p.viscosity == VISCOSITY_ARTIFICIAL and vr < 0.0:
-                c_ij = 0.5 * (ci + sound_speed(p, rhoj))
-                pij -= p.alpha * c_ij * mu / (0.5 * (rhoi + rhoj))
-            acc -= (p.mass * pij) * grad
-            if p.viscosity == VISCOSITY_LAMINAR:
-                acc += (p.mass * p.nu * (rhoi + rhoj) / (rhoi * rhoj) * r * dw / (r2 + p.eta2)) * vij
+    r_search = p.kernel.support + reach[0]
+    lo = cell_coord(g, xi - wp.vec3(r_search))
+    hi = cell_coord(g, xi + wp.vec3(r_search))
+    for cz in range(lo[2], hi[2] + 1):
+        for cy in range(lo[1], hi[1] + 1):
+            row = (cz * g.ny + cy) * g.nx
+            for j in range(cell_start[row + lo[0]], cell_start[row + hi[0] + 1]):
+                rij = xi - x[j]
+                r2 = wp.dot(rij, rij)
+                if r2 >= support2 or r2 == 0.0:
+                    continue
+                fluid_j = ids[j] < p.n_fluid
+                # Boundary particles interact with fluid only.
+                if not (fluid_i or fluid_j):
+                    continue
+                r = wp.sqrt(r2)
+                dw = kernel_dwdr(p.kernel, r)
+                grad = rij * (dw / r)
+                vj = v[j]
+                rhoj = rho[j]
+                vij = vi - vj
+                drho += p.mass * wp.dot(vij, grad)
+                if fluid_i:
+                    vol_j = p.mass / rhoj
+                    if p.diffusion != DIFFUSION_NONE and fluid_j:
+                        drho_ji = rhoj - rhoi
+                        if p.diffusion == DIFFUSION_FOURTAKAS:
+                            hyd = 1.0 + p.rho0 * wp.dot(p.gravity, -rij) / p.b_tait
+                            drho_ji -= p.rho0 * (wp.pow(wp.max(hyd, 1.0e-6), 1.0 / 7.0) - 1.0)
+                        drho += diffusion_scale * drho_ji * (-r * dw) / (r2 + p.eta2) * vol_j
+                    vr = wp.dot(vij, rij)
+                    mu = p.h * vr / (r2 + p.eta2)
+                    mu_max = wp.max(mu_max, wp.abs(mu))
+                    pij = pi_r2 + tait_pressure(p, rhoj) / (rhoj * rhoj)
+                    if p.viscosity == VISCOSITY_ARTIFICIAL and vr < 0.0:
+                        c_ij = 0.5 * (ci + sound_speed(p, rhoj))
+                        pij -= p.alpha * c_ij * mu / (0.5 * (rhoi + rhoj))
+                    acc -= (p.mass * pij) * grad
+                    if p.viscosity == VISCOSITY_LAMINAR:
+                        acc += (p.mass * p.nu * (rhoi + rhoj) / (rhoi * rhoj) * r * dw / (r2 + p.eta2)) * vij
 
     if fluid_i:
         acc += p.gravity
@@ -170,7 +265,9 @@ def compute_rates(
 
 @wp.kernel
 def sum_density(
-    grid: wp.uint64,
+    g: CellGrid,
+    cell_start: wp.array[int],
+    reach: wp.array[float],
     p: SphParams,
     x: wp.array[wp.vec3],
     floor: float,
@@ -185,8 +282,14 @@ def sum_density(
     i = wp.tid()
     xi = x[i]
     s = float(0.0)
-    for j in wp.hash_grid_query(grid, xi, p.kernel.support):
-        s += kernel_w(p.kernel, wp.length(xi - x[j]))
+    r_search = p.kernel.support + reach[0]
+    lo = cell_coord(g, xi - wp.vec3(r_search))
+    hi = cell_coord(g, xi + wp.vec3(r_search))
+    for cz in range(lo[2], hi[2] + 1):
+        for cy in range(lo[1], hi[1] + 1):
+            row = (cz * g.ny + cy) * g.nx
+            for j in range(cell_start[row + lo[0]], cell_start[row + hi[0] + 1]):
+                s += kernel_w(p.kernel, wp.length(xi - x[j]))
     rho_out[i] = wp.max(p.mass * s, floor)
 
 
@@ -196,24 +299,36 @@ def predict_half_step(
     x: wp.array[wp.vec3],
     v: wp.array[wp.vec3],
     rho: wp.array[float],
+    ids: wp.array[int],
     dvdt: wp.array[wp.vec3],
     drhodt: wp.array[float],
     half_dt: float,
     x_out: wp.array[wp.vec3],
     v_out: wp.array[wp.vec3],
     rho_out: wp.array[float],
+    ids_out: wp.array[int],
+    reach_out: wp.array[float],
 ):
-    """Symplectic predictor (DualSPHysics): state at t + dt/2 from the rates at t."""
+    """Symplectic predictor (DualSPHysics): state at t + dt/2 from the rates at t.
+
+    ``reach_out[0]`` receives the largest displacement, so the half-step evaluation can reuse the cell
+    list built at t by searching that much farther.
+    """
     i = wp.tid()
     r = rho[i] + half_dt * drhodt[i]
-    if i < p.n_fluid:
-        x_out[i] = x[i] + half_dt * v[i]
+    if ids[i] < p.n_fluid:
+        dx = half_dt * v[i]
+        x_out[i] = x[i] + dx
         v_out[i] = v[i] + half_dt * dvdt[i]
+        d = wp.length(dx)
+        if d > reach_out[0]:
+            wp.atomic_max(reach_out, 0, d)
     else:
         x_out[i] = x[i]
         v_out[i] = v[i]
         r = wp.max(r, p.rho0)
     rho_out[i] = r
+    ids_out[i] = ids[i]
 
 
 @wp.kernel
@@ -222,6 +337,7 @@ def correct_full_step(
     x: wp.array[wp.vec3],
     v: wp.array[wp.vec3],
     rho: wp.array[float],
+    ids: wp.array[int],
     rho_half: wp.array[float],
     dvdt_half: wp.array[wp.vec3],
     drhodt_half: wp.array[float],
@@ -229,12 +345,13 @@ def correct_full_step(
     x_out: wp.array[wp.vec3],
     v_out: wp.array[wp.vec3],
     rho_out: wp.array[float],
+    ids_out: wp.array[int],
 ):
     """Symplectic corrector: v and x from the rates at t + dt/2; rho = rho^n (2 - eps) / (2 + eps)."""
     i = wp.tid()
     eps = -drhodt_half[i] / rho_half[i] * dt
     r = rho[i] * (2.0 - eps) / (2.0 + eps)
-    if i < p.n_fluid:
+    if ids[i] < p.n_fluid:
         v_new = v[i] + dt * dvdt_half[i]
         x_out[i] = x[i] + (0.5 * dt) * (v[i] + v_new)
         v_out[i] = v_new
@@ -243,6 +360,58 @@ def correct_full_step(
         v_out[i] = v[i]
         r = wp.max(r, p.rho0)
     rho_out[i] = r
+    ids_out[i] = ids[i]
+
+
+@wp.kernel
+def verlet_step(
+    p: SphParams,
+    x: wp.array[wp.vec3],
+    v: wp.array[wp.vec3],
+    rho: wp.array[float],
+    ids: wp.array[int],
+    v_prev: wp.array[wp.vec3],
+    rho_prev: wp.array[float],
+    dvdt: wp.array[wp.vec3],
+    drhodt: wp.array[float],
+    dt: float,
+    euler: int,
+    x_out: wp.array[wp.vec3],
+    v_out: wp.array[wp.vec3],
+    rho_out: wp.array[float],
+    ids_out: wp.array[int],
+    v_prev_out: wp.array[wp.vec3],
+    rho_prev_out: wp.array[float],
+):
+    """Verlet scheme (Verlet 1967, as in DualSPHysics): one force evaluation per step.
+
+    v^{n+1} = v^{n-1} + 2 dt a^n, rho^{n+1} = rho^{n-1} + 2 dt D^n, x^{n+1} = x^n + dt v^n + dt^2 a^n / 2;
+    with ``euler`` = 1 (every few steps, to decouple the two interleaved solutions)
+    v^{n+1} = v^n + dt a^n and rho^{n+1} = rho^n + dt D^n.
+    """
+    i = wp.tid()
+    r = float(0.0)
+    if euler == 1:
+        r = rho[i] + dt * drhodt[i]
+    else:
+        r = rho_prev[i] + 2.0 * dt * drhodt[i]
+    if ids[i] < p.n_fluid:
+        a = dvdt[i]
+        v_new = wp.vec3(0.0)
+        if euler == 1:
+            v_new = v[i] + dt * a
+        else:
+            v_new = v_prev[i] + (2.0 * dt) * a
+        x_out[i] = x[i] + dt * v[i] + (0.5 * dt * dt) * a
+        v_out[i] = v_new
+    else:
+        x_out[i] = x[i]
+        v_out[i] = v[i]
+        r = wp.max(r, p.rho0)
+    rho_out[i] = r
+    ids_out[i] = ids[i]
+    v_prev_out[i] = v[i]
+    rho_prev_out[i] = rho[i]
 
 
 @wp.kernel
@@ -251,6 +420,7 @@ def check_fluid(
     x: wp.array[wp.vec3],
     v: wp.array[wp.vec3],
     rho: wp.array[float],
+    ids: wp.array[int],
     count_out: wp.array[int],
     first_out: wp.array[int],
 ):
@@ -259,12 +429,15 @@ def check_fluid(
     ``first_out`` must hold n_fluid (no particle) before the launch, ``count_out`` zeros.
     """
     i = wp.tid()
+    pid = ids[i]
+    if pid >= p.n_fluid:
+        return
     xi = x[i]
     vi = v[i]
     s = xi[0] + xi[1] + xi[2] + vi[0] + vi[1] + vi[2] + rho[i]
     if not wp.isfinite(s):
         wp.atomic_add(count_out, CHECK_NONFINITE, 1)
-        wp.atomic_min(first_out, CHECK_NONFINITE, i)
+        wp.atomic_min(first_out, CHECK_NONFINITE, pid)
     elif (
         xi[0] < p.domain_min[0]
         or xi[1] < p.domain_min[1]
@@ -274,28 +447,35 @@ def check_fluid(
         or xi[2] > p.domain_max[2]
     ):
         wp.atomic_add(count_out, CHECK_OUTSIDE, 1)
-        wp.atomic_min(first_out, CHECK_OUTSIDE, i)
+        wp.atomic_min(first_out, CHECK_OUTSIDE, pid)
 
 
 @wp.kernel
 def list_neighbors(
-    grid: wp.uint64,
+    g: CellGrid,
+    cell_start: wp.array[int],
     x: wp.array[wp.vec3],
     radius: float,
     count_out: wp.array[int],
     list_out: wp.array2d[int],
 ):
-    """Neighbours j != i with |x_i - x_j| < radius, by the same hash-grid query the solver uses.
+    """Neighbours j != i with |x_i - x_j| < radius, by the same cell-range loop the solver uses.
 
-    Writes the count of every particle and the first ``list_out.shape[1]`` neighbour ids.
+    Writes the count of every particle and the first ``list_out.shape[1]`` neighbour indices (indices into
+    the binned, cell-ordered arrays).
     """
     i = wp.tid()
     xi = x[i]
     n = int(0)
     width = list_out.shape[1]
-    for j in wp.hash_grid_query(grid, xi, radius):
-        if j != i and wp.length(xi - x[j]) < radius:
-            if n < width:
-                list_out[i, n] = j
-            n += 1
+    lo = cell_coord(g, xi - wp.vec3(radius))
+    hi = cell_coord(g, xi + wp.vec3(radius))
+    for cz in range(lo[2], hi[2] + 1):
+        for cy in range(lo[1], hi[1] + 1):
+            row = (cz * g.ny + cy) * g.nx
+            for j in range(cell_start[row + lo[0]], cell_start[row + hi[0] + 1]):
+                if j != i and wp.length(xi - x[j]) < radius:
+                    if n < width:
+                        list_out[i, n] = j
+                    n += 1
     count_out[i] = n

@@ -43,8 +43,9 @@ def _frames(out):
     ]
 
 
-def test_resumed_run_equals_uninterrupted_run_bit_for_bit(tmp_path):
-    scene = _scene(tmp_path)
+@pytest.mark.parametrize("integrator", ["symplectic", "verlet"])
+def test_resumed_run_equals_uninterrupted_run_bit_for_bit(tmp_path, integrator):
+    scene = _scene(tmp_path, solver=dict(TINY["solver"], integrator=integrator))
     full, part = tmp_path / "full", tmp_path / "part"
     assert _cli(scene, "--out", full).returncode == 0
     r = _cli(scene, "--out", part, "--end-time", 0.04, "--checkpoint-every", "1f")

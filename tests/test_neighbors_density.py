@@ -8,31 +8,48 @@ import warp as wp
 from warp_sph.kernels import wcsph as kw
 
 from warp_sph.builder import Model
+from warp_sph.cells import CellList
 from warp_sph.smoothing import KERNELS, kernel_params
 
 
 @pytest.mark.parametrize("dim", [2, 3])
-def test_hash_grid_neighbours_equal_brute_force(dim, device):
+@pytest.mark.parametrize("budget", [None, 1])
+def test_cell_list_neighbours_equal_brute_force(dim, budget, device, monkeypatch):
+    """The solver's neighbour search (cell sort + row ranges) finds exactly the pairs closer than the
+    radius, including particles outside the grid's nominal box (clamped into its edge cells). ``budget`` 1
+    forces the coarsest grid (cells of one support radius)."""
+    from warp_sph import cells as cells_mod
+
+    if budget is not None:
+        monkeypatch.setattr(cells_mod, "_CELLS_PER_PARTICLE", budget)
     rng = np.random.default_rng(dim)
     n = 1500
     pts = np.zeros((n, 3), np.float32)
-    pts[:, :dim] = rng.uniform(-0.3, 0.7, size=(n, dim))  # negative coordinates too: cells below zero
+    pts[:, :dim] = rng.uniform(-0.3, 0.7, size=(n, dim))  # negative coordinates too
     radius = 0.08 if dim == 3 else 0.05
+    lower, upper = np.zeros(3), np.zeros(3)
+    lower[:dim], upper[:dim] = -0.2, 0.6  # some points lie beyond the grid's box
+    cl = CellList(lower, upper, radius, n, dim, device)
     x = wp.array(pts, dtype=wp.vec3, device=device)
-    grid = wp.HashGrid(16, 16, 1 if dim == 2 else 16, device=device)  # small table: hash collisions happen
-    grid.build(x, radius)
+    cl.build(x)
+    perm = cl.perm.numpy()
+    xs = wp.array(pts[perm], dtype=wp.vec3, device=device)
     width = 128
     count = wp.zeros(n, dtype=int, device=device)
     lists = wp.full((n, width), -1, dtype=int, device=device)
-    wp.launch(kw.list_neighbors, n, inputs=[grid.id, x, radius], outputs=[count, lists], device=device)
+    wp.launch(kw.list_neighbors, n, inputs=[cl.grid, cl.cell_start, xs, radius], outputs=[count, lists], device=device)
     got_count = count.numpy()
     got = lists.numpy()
     d = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2)
     expected = (d < radius) & ~np.eye(n, dtype=bool)
     assert got_count.max() <= width
-    assert np.array_equal(got_count, expected.sum(axis=1))
-    for i in range(n):
-        assert set(got[i, : got_count[i]].tolist()) == set(np.flatnonzero(expected[i]).tolist())
+    # Sorted slot s holds particle perm[s]; map the found slots back to particle indices.
+    assert np.array_equal(got_count, expected[perm].sum(axis=1))
+    for s_ in range(n):
+        assert set(perm[got[s_, : got_count[s_]]].tolist()) == set(np.flatnonzero(expected[perm[s_]]).tolist())
+    assert np.array_equal(np.sort(perm), np.arange(n))
+    start = cl.cell_start.numpy()
+    assert start[0] == 0 and start[-1] == n and np.all(np.diff(start) >= 0)
 
 
 def _lattice_model(dim, dp, h, support, rho0=1000.0):
@@ -91,13 +108,20 @@ def test_summation_density_of_lattice_is_rho0(name, dim, device):
         ),
     )
     params = make_params(model, cfg, 0.0)
-    x = wp.array(pts, dtype=wp.vec3, device=device)
-    grid = wp.HashGrid(32, 32, 32 if dim == 3 else 1, device=device)
-    grid.build(x, params.kernel.support)
+    lo = np.zeros(3)
+    hi = np.zeros(3)
+    lo[:dim], hi[:dim] = pts[:, :dim].min(axis=0), pts[:, :dim].max(axis=0)
+    cl = CellList(lo, hi, params.kernel.support, len(pts), dim, device)
+    cl.build(wp.array(pts, dtype=wp.vec3, device=device))
+    perm = cl.perm.numpy()
+    x = wp.array(pts[perm], dtype=wp.vec3, device=device)
     rho = wp.zeros(len(pts), dtype=float, device=device)
+    reach = wp.zeros(1, dtype=float, device=device)
     # floor 0: the unclamped sum (the solver clamps at rho0 from below), so errors of either sign show.
-    wp.launch(kw.sum_density, len(pts), inputs=[grid.id, params, x, 0.0], outputs=[rho], device=device)
-    centre = np.argmin(np.linalg.norm(pts, axis=1))
+    wp.launch(
+        kw.sum_density, len(pts), inputs=[cl.grid, cl.cell_start, reach, params, x, 0.0], outputs=[rho], device=device
+    )
+    centre = int(np.flatnonzero(perm == np.argmin(np.linalg.norm(pts, axis=1)))[0])
     tol = 1.2e-2 if name.startswith("wendland") else 5e-3
     assert abs(rho.numpy()[centre] / 1000.0 - 1.0) < tol
     assert kernel_params(name, dim, h).support == pytest.approx(params.kernel.support)

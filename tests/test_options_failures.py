@@ -17,6 +17,7 @@ from warp_sph.simulation import Simulation, SimulationError
     "option",
     [
         {"density_model": "summation"},
+        {"integrator": "verlet"},
         {"viscosity_model": "laminar"},
         {"density_diffusion_model": "molteni"},
         {"kernel": "cubic_spline", "smoothing_ratio": "auto"},
@@ -93,3 +94,25 @@ def test_collapsing_time_step_stops_the_run(tmp_path):
     sim = Simulation(load_scene(data, base_dir=tmp_path), device="cpu")
     with pytest.raises(SimulationError, match=r"time step collapsed at t = 0 s, step 0: dt = .* below time.dt_min"):
         sim.step()
+
+
+@pytest.mark.parametrize("integrator", ["symplectic", "verlet"])
+def test_zero_step_changes_nothing_and_half_step_rates_match(integrator, device, tmp_path):
+    """A step of dt = 0 must return the same particles (reordered by cell), and the symplectic half-step
+    evaluation, whose state then equals the start of the step, must give the same rates as the first one:
+    it reuses the first evaluation's cell list, particle kinds included."""
+    data = _set(TINY, "solver", dict(TINY["solver"], integrator=integrator))
+    sim = Simulation(load_scene(data, base_dir=tmp_path), device=device)
+    sim.advance_to(0.01)
+    before = {**{"f_" + k: v for k, v in sim.fluid().items()}, **{"b_" + k: v for k, v in sim.boundary().items()}}
+    solver = sim.solver
+    solver.steps_taken = 0  # Verlet: a first-order step, so dt = 0 keeps the velocity (not v^{n-1})
+    solver.step(sim.state, sim._next, 0.0)
+    half = (solver._dvdt.numpy().copy(), solver._drhodt.numpy().copy())
+    solver._rates(solver._sorted)
+    np.testing.assert_array_equal(half[0], solver._dvdt.numpy())
+    np.testing.assert_array_equal(half[1], solver._drhodt.numpy())
+    sim.state, sim._next = sim._next, sim.state
+    after = {**{"f_" + k: v for k, v in sim.fluid().items()}, **{"b_" + k: v for k, v in sim.boundary().items()}}
+    for k in ("f_position", "f_velocity", "b_position", "b_velocity", "b_density"):
+        np.testing.assert_array_equal(before[k], after[k], err_msg=k)

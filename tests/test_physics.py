@@ -95,3 +95,23 @@ def test_dam_break_front_against_martin_moyce(device):
     speed_sim = np.polyfit(ref[sel, 0], z[sel], 1)[0]
     speed_exp = np.polyfit(ref[sel, 0], ref[sel, 1], 1)[0]
     assert speed_sim == pytest.approx(speed_exp, rel=0.10)
+
+
+@pytest.mark.skipif("cuda:0" not in __import__("tests.conftest").conftest.DEVICES, reason="needs a GPU")
+@pytest.mark.parametrize("integrator", ["symplectic", "verlet"])
+def test_cpu_and_gpu_agree(integrator):
+    """The same scene on the CPU and the GPU: fp32 sums in another order differ by rounding only, so after
+    0.05 s of a collapsing column (about 400 steps) positions agree within 1e-3 dp and velocities within
+    1e-3 sqrt(g H) (measured differences are printed by -s)."""
+    from tests.test_cli_api import TINY, _set
+
+    data = _set(TINY, "solver", dict(TINY["solver"], integrator=integrator))
+    out = {}
+    for dev in ("cpu", "cuda:0"):
+        sim = Simulation(load_scene(data), device=dev)
+        sim.advance_to(0.05)
+        out[dev] = sim.fluid()
+    dx = np.abs(out["cpu"]["position"] - out["cuda:0"]["position"]).max()
+    dv = np.abs(out["cpu"]["velocity"] - out["cuda:0"]["velocity"]).max()
+    print(f"{integrator}: max |dx| = {dx:.3g} m, max |dv| = {dv:.3g} m/s")
+    assert dx < 1e-3 * 0.01 and dv < 1e-3 * np.sqrt(G * 0.1)

@@ -1,7 +1,8 @@
 """Checkpoints: the full solver state of a run, to continue it later bit for bit.
 
 A checkpoint is ``DIR/checkpoints/checkpoint_NNNNNN.npz`` (NNNNNN = the frame just written) holding every
-particle array as stored on the device (float32), the simulated time, step count and next time step
+particle array as stored on the device (float32, in the solver's cell order, with the particle ids), the
+simulated time, step count and next time step
 (float64), and the validated scene as JSON, so ``--resume DIR`` needs nothing else.
 """
 
@@ -30,11 +31,10 @@ def save(sim, directory, frame: int) -> pathlib.Path:
         "wall_time": float(sim.wall_time),
     }
     buf = io.BytesIO()
+    arrays = {name: arr.numpy() for name, arr in sim.state.arrays().items()}
     np.savez(
         buf,
-        position=sim.state.position.numpy(),
-        velocity=sim.state.velocity.numpy(),
-        density=sim.state.density.numpy(),
+        **arrays,
         clock=np.array([sim.time, sim.dt], dtype=np.float64),
         meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8),
     )
@@ -50,9 +50,10 @@ def latest(directory) -> pathlib.Path | None:
 
 
 def load(path):
-    """Reads a checkpoint: returns ``(meta, arrays)`` with arrays ``position``, ``velocity``, ``density``,
+    """Reads a checkpoint: returns ``(meta, arrays)`` with the state's arrays (``position``, ``velocity``,
+    ``density``, ``ids`` and, for the Verlet scheme, ``velocity_prev``, ``density_prev``) and
     ``clock`` = [time, dt]."""
     with np.load(path) as z:
-        arrays = {k: z[k] for k in ("position", "velocity", "density", "clock")}
+        arrays = {k: z[k] for k in z.files if k != "meta"}
         meta = json.loads(bytes(z["meta"]).decode())
     return meta, arrays

@@ -131,7 +131,12 @@ SCENE = Key(
                 "cfl": Key(
                     "float", "CFL number of the adaptive time step", default=0.2, low=0.0, high=1.0, low_open=True
                 ),
-                "integrator": Key("choice", "time integration scheme", default="symplectic", choices=("symplectic",)),
+                "integrator": Key(
+                    "choice",
+                    "time integration: symplectic (2 force passes per step) or verlet (1 pass, as DualSPHysics)",
+                    default="symplectic",
+                    choices=("symplectic", "verlet"),
+                ),
             },
         ),
         "fluid_blocks": Key(

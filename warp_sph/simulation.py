@@ -9,7 +9,6 @@ import warp as wp
 from warp_sph.builder import build
 from warp_sph.scene import Scene, load_scene
 from warp_sph.solver import Solver
-from warp_sph.state import State
 
 # Steps between two blow-up checks; frames are always checked before they are written.
 CHECK_INTERVAL = 25
@@ -44,9 +43,8 @@ class Simulation:
         self.device = wp.get_device(device or default_device())
         self.model = build(self.scene)
         self.solver = Solver(self.model, self.scene.solver, self.scene.material.viscosity, self.device)
-        n = len(self.model.positions)
-        self.state = State(n, self.device)
-        self._next = State(n, self.device)
+        self.state = self.solver.new_state()
+        self._next = self.solver.new_state()
         self.state.upload(self.model.positions, self.model.velocities, self.model.densities)
         self.time = 0.0
         self.steps = 0
@@ -71,9 +69,11 @@ class Simulation:
                 f"{path}: checkpoint holds {len(arrays['position'])} particles, the scene builds "
                 f"{len(sim.model.positions)}"
             )
-        sim.state.upload(arrays["position"], arrays["velocity"], arrays["density"])
+        previous = (arrays["velocity_prev"], arrays["density_prev"]) if "velocity_prev" in arrays else None
+        sim.state.upload(arrays["position"], arrays["velocity"], arrays["density"], arrays["ids"], previous)
         sim.time, sim.dt = float(arrays["clock"][0]), float(arrays["clock"][1])
         sim.steps = int(meta["steps"])
+        sim.solver.steps_taken = sim.steps
         sim.wall_time = float(meta["wall_time"])
         sim.resumed_frame = int(meta["frame"])
         return sim
@@ -88,12 +88,15 @@ class Simulation:
         return self.model.n_boundary
 
     # --- advancing -----------------------------------------------------------------------------------
-    def step(self, max_dt: float = math.inf) -> float:
-        """Advances one adaptive time step, at most ``max_dt`` [s]. Returns the step taken [s]."""
+    def step(self, max_dt: float = math.inf, timings: dict | None = None) -> float:
+        """Advances one adaptive time step, at most ``max_dt`` [s]. Returns the step taken [s].
+
+        ``timings``: see :meth:`warp_sph.solver.Solver.step` (stage times, for benchmarks).
+        """
         dt = min(self.dt, max_dt)
         if not dt >= self.scene.time.dt_min:
             self._fail_dt(dt)
-        self.solver.step(self.state, self._next, dt)
+        self.solver.step(self.state, self._next, dt, timings)
         self.state, self._next = self._next, self.state
         self.time += dt
         self.steps += 1
@@ -141,7 +144,8 @@ class Simulation:
         bad, first_bad, out, first_out = self.solver.check(self.state)
         if bad == 0 and out == 0:
             return
-        x = self.state.position.numpy()[: self.n_fluid]
+        x = self.fluid()["position"]
+        x = np.concatenate([x, np.zeros((len(x), 3 - x.shape[1]), x.dtype)], axis=1)
         where = f"at t = {self.time:.6g} s, step {self.steps}"
         cause = (
             f"the time step ({self.dt:.3g} s) may be too large for the sound speed c0 = {self.model.c0:.3g} m/s, "
@@ -190,12 +194,14 @@ class Simulation:
         return self._arrays(slice(self.n_fluid, None))
 
     def _arrays(self, sl):
-        # Copies: on the CPU .numpy() is a view of memory that the next step overwrites.
+        # The solver keeps particles sorted by cell; put them back in their original order (this also copies,
+        # which matters on the CPU, where .numpy() is a view of memory that the next step overwrites).
         d = self.model.dimensions
-        rho = self.state.density.numpy()[sl].copy()
+        order = np.argsort(self.state.ids.numpy(), kind="stable")
+        rho = self.state.density.numpy()[order][sl]
         return {
-            "position": self.state.position.numpy()[sl, :d].copy(),
-            "velocity": self.state.velocity.numpy()[sl, :d].copy(),
+            "position": self.state.position.numpy()[order][sl, :d],
+            "velocity": self.state.velocity.numpy()[order][sl, :d],
             "density": rho,
             "pressure": self.solver.pressure(rho),
         }

@@ -1,7 +1,6 @@
-"""The WCSPH solver: one symplectic step as the pipeline neighbours -> density -> EOS/forces -> integrate.
+"""The WCSPH solver: one step as the pipeline neighbours (sort by cell) -> density -> EOS/forces -> integrate.
 
-All scratch memory is allocated in the constructor; :meth:`Solver.step` only launches kernels, so it can be
-captured in a CUDA graph for a fixed ``dt``.
+All scratch memory is allocated in the constructor; :meth:`Solver.step` only launches kernels.
 """
 
 import math
@@ -10,12 +9,16 @@ import numpy as np
 import warp as wp
 
 from warp_sph.builder import Model
+from warp_sph.cells import CellList
 from warp_sph.kernels import wcsph as kw
 from warp_sph.smoothing import kernel_params
 from warp_sph.state import State
 
 _DIFFUSION = {"none": kw.DIFFUSION_NONE, "molteni": kw.DIFFUSION_MOLTENI, "fourtakas": kw.DIFFUSION_FOURTAKAS}
 _VISCOSITY = {"artificial": kw.VISCOSITY_ARTIFICIAL, "laminar": kw.VISCOSITY_LAMINAR}
+# Verlet: a first-order step every this many steps keeps the two interleaved solutions together
+# (DualSPHysics' VerletSteps default).
+VERLET_EULER_EVERY = 40
 
 
 def make_params(model: Model, solver_cfg, viscosity: float) -> kw.SphParams:
@@ -43,7 +46,7 @@ def make_params(model: Model, solver_cfg, viscosity: float) -> kw.SphParams:
 
 
 class Solver:
-    """Weakly-compressible SPH with dynamic boundary particles and symplectic time integration.
+    """Weakly-compressible SPH with dynamic boundary particles; symplectic or Verlet time integration.
 
     Args:
         model: Particles and constants from :func:`warp_sph.builder.build`.
@@ -58,6 +61,7 @@ class Solver:
         self.params = make_params(model, solver_cfg, viscosity)
         self.cfl = float(solver_cfg.cfl)
         self.summation = solver_cfg.density_model == "summation"
+        self.verlet = solver_cfg.integrator == "verlet"
         self.viscous_dt = (
             0.125 * self.params.h**2 / viscosity
             if solver_cfg.viscosity_model == "laminar" and viscosity > 0.0
@@ -66,94 +70,172 @@ class Solver:
         n = len(model.positions)
         self.n = n
         self.n_fluid = model.n_fluid
-        # Hash table resolution: about one cell per particle, capped; the grid stores only an index list.
-        cells = max(16, min(256, int(round(n ** (1.0 / model.dimensions)))))
-        depth = 1 if model.dimensions == 2 else cells
-        self.grid = wp.HashGrid(cells, cells, depth, device=self.device)
+        self.steps_taken = 0
+        d = model.dimensions
+        # The grid spans the domain (fluid must stay inside it) and every particle (walls may lie outside).
+        lower = np.zeros(3)
+        upper = np.zeros(3)
+        lower[:d] = np.minimum(model.positions[:, :d].min(axis=0), model.domain_min[:d])
+        upper[:d] = np.maximum(model.positions[:, :d].max(axis=0), model.domain_max[:d])
+        self.cells = CellList(lower, upper, model.support, n, d, self.device)
+        self._sorted = State(n, self.device, previous=self.verlet)
         self._mid = State(n, self.device)
         self._dvdt = wp.zeros(n, dtype=wp.vec3, device=self.device)
         self._drhodt = wp.zeros(n, dtype=float, device=self.device)
         self._dt_bound = wp.full(1, 1.0e30, dtype=float, device=self.device)
+        self._reach = wp.zeros(1, dtype=float, device=self.device)
         self._check_count = wp.zeros(2, dtype=int, device=self.device)
         self._check_first = wp.zeros(2, dtype=int, device=self.device)
 
+    def new_state(self) -> State:
+        """A state laid out for this solver (with the Verlet history when the scheme needs it)."""
+        return State(self.n, self.device, previous=self.verlet)
+
     # --- pipeline stages -------------------------------------------------------------------------------
     def _neighbours(self, state: State):
-        self.grid.build(state.position, self.params.kernel.support)
+        """Sorts ``state`` by cell into the solver's sorted state."""
+        self.cells.build(state.position)
+        s = self._sorted
+        wp.launch(
+            kw.gather_state,
+            self.n,
+            inputs=[self.cells.perm, state.position, state.velocity, state.density, state.ids],
+            outputs=[s.position, s.velocity, s.density, s.ids],
+            device=self.device,
+        )
+        if self.verlet:
+            wp.launch(
+                kw.gather_previous,
+                self.n,
+                inputs=[self.cells.perm, state.velocity_prev, state.density_prev],
+                outputs=[s.velocity_prev, s.density_prev],
+                device=self.device,
+            )
+        self._reach.zero_()
 
     def _density(self, state: State):
         wp.launch(
             kw.sum_density,
             self.n,
-            inputs=[self.grid.id, self.params, state.position, self.params.rho0],
+            inputs=[self.cells.grid, self.cells.cell_start, self._reach, self.params, state.position, self.params.rho0],
             outputs=[state.density],
             device=self.device,
         )
 
     def _rates(self, state: State):
+        if self.summation:
+            self._density(state)
         wp.launch(
             kw.compute_rates,
             self.n,
-            inputs=[self.grid.id, self.params, state.position, state.velocity, state.density],
+            inputs=[
+                self.cells.grid,
+                self.cells.cell_start,
+                self._reach,
+                self.params,
+                state.position,
+                state.velocity,
+                state.density,
+                state.ids,
+            ],
             outputs=[self._dvdt, self._drhodt, self._dt_bound],
             device=self.device,
         )
 
-    def _evaluate(self, state: State, refresh_density: bool):
-        self._neighbours(state)
-        if self.summation and refresh_density:
-            self._density(state)
-        self._rates(state)
+    def _mark(self, timings, stage):
+        """Adds the wall time since the last mark to ``timings[stage]`` (profiling only: it synchronises)."""
+        import time
 
-    def step(self, state_in: State, state_out: State, dt: float):
-        """Advances ``state_in`` by ``dt`` [s] into ``state_out`` (symplectic predictor-corrector).
+        wp.synchronize_device(self.device)
+        now = time.perf_counter()
+        timings[stage] = timings.get(stage, 0.0) + now - timings.get("_last", now)
+        timings["_last"] = now
 
-        ``state_in`` is not modified. Also records the stable time step for :meth:`stable_dt`.
+    def step(self, state_in: State, state_out: State, dt: float, timings: dict | None = None):
+        """Advances ``state_in`` by ``dt`` [s] into ``state_out`` (cell-sorted order).
+
+        ``state_in`` is not modified. Also records the stable time step for :meth:`stable_dt`. With a
+        ``timings`` dict, the device is synchronised after each stage and the seconds spent in
+        ``neighbours``, ``forces`` and ``integrate`` are added to it (for benchmarks; slower).
         """
+        if timings is not None:
+            self._mark(timings, "other")
         self._dt_bound.fill_(1.0e30)
-        # Rates at t (in summation mode state_in's density is already the summation at its positions).
-        self._evaluate(state_in, refresh_density=False)
-        wp.launch(
-            kw.predict_half_step,
-            self.n,
-            inputs=[
-                self.params,
-                state_in.position,
-                state_in.velocity,
-                state_in.density,
-                self._dvdt,
-                self._drhodt,
-                0.5 * dt,
-            ],
-            outputs=[self._mid.position, self._mid.velocity, self._mid.density],
-            device=self.device,
-        )
-        # Rates at t + dt/2.
-        self._evaluate(self._mid, refresh_density=True)
-        wp.launch(
-            kw.correct_full_step,
-            self.n,
-            inputs=[
-                self.params,
-                state_in.position,
-                state_in.velocity,
-                state_in.density,
-                self._mid.density,
-                self._dvdt,
-                self._drhodt,
-                dt,
-            ],
-            outputs=[state_out.position, state_out.velocity, state_out.density],
-            device=self.device,
-        )
+        self._neighbours(state_in)
+        if timings is not None:
+            self._mark(timings, "neighbours")
+        s = self._sorted
+        self._rates(s)
+        if timings is not None:
+            self._mark(timings, "forces")
+        if self.verlet:
+            euler = 1 if self.steps_taken % VERLET_EULER_EVERY == 0 else 0
+            wp.launch(
+                kw.verlet_step,
+                self.n,
+                inputs=[
+                    self.params,
+                    s.position,
+                    s.velocity,
+                    s.density,
+                    s.ids,
+                    s.velocity_prev,
+                    s.density_prev,
+                    self._dvdt,
+                    self._drhodt,
+                    dt,
+                    euler,
+                ],
+                outputs=[
+                    state_out.position,
+                    state_out.velocity,
+                    state_out.density,
+                    state_out.ids,
+                    state_out.velocity_prev,
+                    state_out.density_prev,
+                ],
+                device=self.device,
+            )
+        else:
+            m = self._mid
+            wp.launch(
+                kw.predict_half_step,
+                self.n,
+                inputs=[self.params, s.position, s.velocity, s.density, s.ids, self._dvdt, self._drhodt, 0.5 * dt],
+                outputs=[m.position, m.velocity, m.density, m.ids, self._reach],
+                device=self.device,
+            )
+            if timings is not None:
+                self._mark(timings, "integrate")
+            # Rates at t + dt/2 on the cell list of t, searched farther by the largest displacement.
+            self._rates(m)
+            if timings is not None:
+                self._mark(timings, "forces")
+            wp.launch(
+                kw.correct_full_step,
+                self.n,
+                inputs=[self.params, s.position, s.velocity, s.density, s.ids, m.density, self._dvdt, self._drhodt, dt],
+                outputs=[state_out.position, state_out.velocity, state_out.density, state_out.ids],
+                device=self.device,
+            )
+        if timings is not None:
+            self._mark(timings, "integrate")
+        self.steps_taken += 1
         if self.summation:
+            # Leave state_out with the summation density of its own positions.
             self._neighbours(state_out)
-            self._density(state_out)
+            self._density(self._sorted)
+            state_out.assign(self._sorted)
+            if timings is not None:
+                self._mark(timings, "forces")
 
     def prepare(self, state: State):
         """Makes a freshly uploaded state consistent (summation density) and records its stable time step."""
         self._dt_bound.fill_(1.0e30)
-        self._evaluate(state, refresh_density=True)
+        self._neighbours(state)
+        self._rates(self._sorted)
+        if self.summation:
+            state.assign(self._sorted)
 
     def stable_dt(self) -> float:
         """The largest stable time step [s] from the last evaluated rates (CFL, force and viscous limits)."""
@@ -164,14 +246,15 @@ class Solver:
         """Counts fluid particles that are non-finite or outside the domain.
 
         Returns:
-            ``(nonfinite, first_nonfinite, outside, first_outside)``; a ``first_*`` of -1 means none.
+            ``(nonfinite, first_nonfinite, outside, first_outside)``, first ids as original particle
+            indices; -1 means none.
         """
         self._check_count.zero_()
         self._check_first.fill_(self.n_fluid)
         wp.launch(
             kw.check_fluid,
-            self.n_fluid,
-            inputs=[self.params, state.position, state.velocity, state.density],
+            self.n,
+            inputs=[self.params, state.position, state.velocity, state.density, state.ids],
             outputs=[self._check_count, self._check_first],
             device=self.device,
         )

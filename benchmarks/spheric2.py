@@ -1,0 +1,211 @@
+"""SPHERIC Test 2 throughput: warp_sph against Warp's own ``example_sph``, on the same device, in one run.
+
+    python benchmarks/spheric2.py --dp 0.006 --steps 200 --device cuda:0 [--json FILE]
+
+Runs ``scenes/dam_break_3d.yaml`` (Kleefsman et al. 2005) at spacing ``dp`` for a fixed number of steps
+after a warm-up, with the DualSPHysics benchmark settings by default (Wendland C2, h = 2 dp, Verlet, fp32),
+and prints one table: particles (fluid, boundary), mean neighbours, ms per step split by stage
+(neighbour sort/reorder, forces, integration; measured in a separate synchronised pass), steps/s,
+particle-steps/s (fluid + boundary particles, as DualSPHysics counts them) and device bytes per particle.
+Rows: warp_sph with the chosen integrator, warp_sph with the other one, and example_sph at about the same
+particle count. Imports no exporter (no pxr, no pyvista).
+"""
+
+import argparse
+import contextlib
+import io
+import json
+import pathlib
+import sys
+import time
+
+import numpy as np
+import warp as wp
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+# Published on one H100 SXM for this case at dp = 0.006 (DualSPHysics 5.4): particle-steps per second.
+DUALSPHYSICS_H100 = 3.44e8
+
+
+def _mem_used(device):
+    try:
+        return wp.get_mempool_used_mem_current(device) if device.is_cuda else None
+    except Exception:
+        return None
+
+
+def mean_neighbours(sim, sample=20000):
+    """Mean number of particles inside the kernel support of a fluid particle (self excluded)."""
+    from warp_sph.kernels import wcsph as kw
+
+    solver = sim.solver
+    solver._neighbours(sim.state)
+    s = solver._sorted
+    n = solver.n
+    count = wp.zeros(n, dtype=int, device=sim.device)
+    lists = wp.zeros((n, 1), dtype=int, device=sim.device)
+    wp.launch(
+        kw.list_neighbors,
+        n,
+        inputs=[solver.cells.grid, solver.cells.cell_start, s.position, solver.params.kernel.support],
+        outputs=[count, lists],
+        device=sim.device,
+    )
+    fluid = np.flatnonzero(s.ids.numpy() < sim.n_fluid)
+    pick = fluid[np.linspace(0, len(fluid) - 1, min(len(fluid), sample)).astype(np.int64)]
+    return float(count.numpy()[pick].mean())
+
+
+def bench_warp_sph(dp, ratio, integrator, device, steps, warmup, profile_steps):
+    from warp_sph.scene import load_scene
+    from warp_sph.simulation import Simulation
+
+    scene = load_scene(ROOT / "scenes" / "dam_break_3d.yaml")
+    scene.particle_spacing = dp
+    scene.solver.smoothing_ratio = ratio
+    scene.solver.integrator = integrator
+    before = _mem_used(device)
+    t0 = time.perf_counter()
+    sim = Simulation(scene, device=device)
+    wp.synchronize_device(device)
+    setup = time.perf_counter() - t0
+    after = _mem_used(device)
+    for _ in range(warmup):
+        sim.step()
+    wp.synchronize_device(device)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        sim.step()
+    wp.synchronize_device(device)
+    elapsed = time.perf_counter() - t0
+    timings = {}
+    for _ in range(profile_steps):
+        sim.step(timings=timings)
+    timings.pop("_last", None)
+    stages = {k: 1e3 * v / profile_steps for k, v in timings.items()}
+    n = sim.n_fluid + sim.n_boundary
+    return {
+        "code": f"warp_sph {integrator}, h/dp {ratio:g}",
+        "particles": n,
+        "fluid": sim.n_fluid,
+        "boundary": sim.n_boundary,
+        "neighbours": mean_neighbours(sim),
+        "ms_per_step": 1e3 * elapsed / steps,
+        "ms_neighbours": stages.get("neighbours"),
+        "ms_forces": stages.get("forces"),
+        "ms_integrate": stages.get("integrate"),
+        "ms_other": stages.get("other"),
+        "steps_per_s": steps / elapsed,
+        "particle_steps_per_s": n * steps / elapsed,
+        "bytes_per_particle": (after - before) / n if before is not None and after is not None else None,
+        "cells_per_support": sim.solver.cells.cells_per_support,
+        "setup_s": setup,
+    }
+
+
+def bench_example_sph(n_target, device, steps, warmup):
+    """Warp's example_sph (Mueller et al. 2003, about 7 neighbours) at about ``n_target`` particles."""
+    from warp.examples.core import example_sph
+
+    sl = (32000.0 / n_target) ** (1.0 / 3.0)  # the example's particle count is 32000 / smoothing_length^3
+
+    class Sized(example_sph.Example):
+        # The example fixes its smoothing length in __init__; this property makes it the one we ask for.
+        smoothing_length = property(lambda self: sl, lambda self, value: None)
+
+    with wp.ScopedDevice(device), contextlib.redirect_stdout(io.StringIO()):
+        ex = Sized(stage_path=None)
+        ex.sim_step_to_frame_ratio = 1
+        for _ in range(warmup):
+            ex.step()
+        wp.synchronize_device(device)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            ex.step()
+        wp.synchronize_device(device)
+        elapsed = time.perf_counter() - t0
+    return {
+        "code": "warp example_sph (baseline)",
+        "particles": ex.n,
+        "fluid": ex.n,
+        "boundary": 0,
+        "neighbours": None,
+        "ms_per_step": 1e3 * elapsed / steps,
+        "steps_per_s": steps / elapsed,
+        "particle_steps_per_s": ex.n * steps / elapsed,
+        "bytes_per_particle": None,
+    }
+
+
+def _fmt(v, spec):
+    return "-" if v is None else format(v, spec)
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--dp", type=float, default=0.02, help="particle spacing [m] (DualSPHysics' case: 0.006)")
+    p.add_argument("--smoothing-ratio", type=float, default=2.0, help="h / dp (DualSPHysics' case: 2)")
+    p.add_argument("--integrator", choices=("verlet", "symplectic"), default="verlet")
+    p.add_argument("--device", default=None, help="Warp device (default: cuda:0 if present, else cpu)")
+    p.add_argument("--steps", type=int, default=200, help="timed steps")
+    p.add_argument("--warmup", type=int, default=10, help="untimed steps first (compilation, caches)")
+    p.add_argument("--profile-steps", type=int, default=20, help="synchronised steps for the stage split")
+    p.add_argument("--no-compare", action="store_true", help="skip the other integrator and example_sph")
+    p.add_argument("--json", help="also write the table as JSON to this file")
+    args = p.parse_args(argv)
+    wp.config.quiet = True
+    wp.init()
+    device = wp.get_device(args.device or ("cuda:0" if wp.is_cuda_available() else "cpu"))
+    bench = (device, args.steps, args.warmup)
+    rows = [bench_warp_sph(args.dp, args.smoothing_ratio, args.integrator, *bench, args.profile_steps)]
+    if not args.no_compare:
+        other = "symplectic" if args.integrator == "verlet" else "verlet"
+        rows.append(bench_warp_sph(args.dp, args.smoothing_ratio, other, *bench, args.profile_steps))
+        rows.append(bench_example_sph(rows[0]["particles"], *bench))
+    print(
+        f"SPHERIC Test 2, dp = {args.dp} m, {args.steps} steps after {args.warmup} warm-up, on {device} ({device.name})"
+    )
+    cols = [
+        ("particles", 10, "d"),
+        ("fluid", 9, "d"),
+        ("boundary", 9, "d"),
+        ("neigh", 6, ".1f"),
+        ("ms/step", 8, ".3f"),
+        ("sort", 7, ".3f"),
+        ("forces", 7, ".3f"),
+        ("integr", 7, ".3f"),
+        ("steps/s", 8, ".1f"),
+        ("p-steps/s", 10, ".3e"),
+        ("B/part", 6, ".0f"),
+    ]
+    keys = [
+        "particles",
+        "fluid",
+        "boundary",
+        "neighbours",
+        "ms_per_step",
+        "ms_neighbours",
+        "ms_forces",
+        "ms_integrate",
+        "steps_per_s",
+        "particle_steps_per_s",
+        "bytes_per_particle",
+    ]
+    print(f"{'code':30s} " + " ".join(f"{c:>{w}s}" for c, w, _ in cols))
+    for r in rows:
+        cells = [_fmt(r.get(k), spec).rjust(w) for k, (_, w, spec) in zip(keys, cols, strict=True)]
+        print(f"{r['code']:30s} " + " ".join(cells))
+    best = rows[0]["particle_steps_per_s"]
+    print(
+        f"ratio to DualSPHysics 5.4 on an H100 at dp = 0.006 ({DUALSPHYSICS_H100:.3g} particle-steps/s): "
+        f"{best / DUALSPHYSICS_H100:.2f}"
+    )
+    if args.json:
+        out = {"device": device.name, "dp": args.dp, "smoothing_ratio": args.smoothing_ratio, "rows": rows}
+        pathlib.Path(args.json).write_text(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    main()

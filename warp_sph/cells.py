@@ -1,0 +1,94 @@
+"""The neighbour structure: particles sorted by the cell of a dense grid, with one start index per cell.
+
+Cells are support/k wide (k = 3, 2 or 1, the finest whose table stays within about two entries per
+particle), so a particle's neighbours lie in a block of (2k + 1)^d cells whose rows are contiguous index
+ranges after the sort. The grid covers the domain and every boundary particle; the run stops if fluid
+leaves the domain, so no particle outlives the grid.
+"""
+
+import math
+
+import numpy as np
+import warp as wp
+
+from warp_sph.kernels import wcsph as kw
+
+# Cells per particle allowed before a coarser grid is chosen, and before the domain is refused as too empty.
+_CELLS_PER_PARTICLE = 2
+_MAX_CELLS_PER_PARTICLE = 32
+
+
+class CellList:
+    """Counting-sort cell list on the device; allocated once, rebuilt by :meth:`build` without allocating.
+
+    Args:
+        lower: Lower corner of every position a particle may take (3-vector) [m].
+        upper: Upper corner [m].
+        support: Kernel support radius [m].
+        n: Number of particles.
+        dimensions: 2 or 3 (in 2D the grid is one cell thick in z).
+        device: Warp device.
+
+    Attributes:
+        grid: The :class:`~warp_sph.kernels.wcsph.CellGrid` passed to the kernels.
+        cell_start: ``wp.array[int]`` of n_cells + 1 exclusive prefix counts: cell c holds the sorted
+            particles ``[cell_start[c], cell_start[c + 1])``.
+        perm: ``wp.array[int]`` of n: sorted position -> index in the binned arrays.
+        n_cells: Number of cells.
+        cells_per_support: k.
+    """
+
+    def __init__(self, lower, upper, support, n, dimensions, device):
+        lower = np.asarray(lower, dtype=np.float64) - support
+        upper = np.asarray(upper, dtype=np.float64) + support
+        span = upper - lower
+        budget = max(_CELLS_PER_PARTICLE * n, 4096)
+        for k in (3, 2, 1):
+            width = support / k
+            dims = [max(1, math.ceil(span[a] / width)) for a in range(3)]
+            if dimensions == 2:
+                dims[2] = 1
+            if math.prod(dims) <= budget:
+                break
+        n_cells = math.prod(dims)
+        if n_cells > max(_MAX_CELLS_PER_PARTICLE * n, 1 << 20):
+            raise ValueError(
+                f"the domain needs {n_cells} cells of one support radius ({support:g} m) for {n} particles; "
+                "shrink `domain` to the region the fluid can reach"
+            )
+        self.device = device
+        self.n = n
+        self.n_cells = n_cells
+        self.cells_per_support = k
+        g = kw.CellGrid()
+        origin = lower.copy()
+        if dimensions == 2:
+            origin[2] = -0.5 * width
+        g.origin = wp.vec3(*origin.tolist())
+        g.inv_width = float(1.0 / width)
+        g.nx, g.ny, g.nz = (int(d) for d in dims)
+        self.grid = g
+        self._keys = wp.zeros(2 * n, dtype=int, device=device)
+        self._values = wp.zeros(2 * n, dtype=int, device=device)
+        self._count = wp.zeros(n_cells + 1, dtype=int, device=device)
+        self.cell_start = wp.zeros(n_cells + 1, dtype=int, device=device)
+        self.perm = self._values[:n]
+        self._end_bit = max(1, int(n_cells).bit_length())
+
+    def build(self, positions: wp.array):
+        """Bins ``positions`` (n,) and sorts them by cell (stable, so deterministic)."""
+        self._count.zero_()
+        wp.launch(
+            kw.bin_particles,
+            self.n,
+            inputs=[self.grid, positions],
+            outputs=[self._keys, self._values, self._count],
+            device=self.device,
+        )
+        wp.utils.radix_sort_pairs(self._keys, self._values, self.n, end_bit=self._end_bit)
+        wp.utils.array_scan(self._count, self.cell_start, inclusive=False)
+
+    @property
+    def nbytes(self) -> int:
+        """Device memory held [bytes]."""
+        return 4 * (4 * self.n + 2 * (self.n_cells + 1))
