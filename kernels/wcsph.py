@@ -306,7 +306,6 @@ def predict_half_step(
     x_out: wp.array[wp.vec3],
     v_out: wp.array[wp.vec3],
     rho_out: wp.array[float],
-    ids_out: wp.array[int],
     reach_out: wp.array[float],
 ):
     """Symplectic predictor (DualSPHysics): state at t + dt/2 from the rates at t.
@@ -328,7 +327,6 @@ def predict_half_step(
         v_out[i] = v[i]
         r = wp.max(r, p.rho0)
     rho_out[i] = r
-    ids_out[i] = ids[i]
 
 
 @wp.kernel

@@ -107,12 +107,11 @@ def test_zero_step_changes_nothing_and_half_step_rates_match(integrator, device,
     before = {**{"f_" + k: v for k, v in sim.fluid().items()}, **{"b_" + k: v for k, v in sim.boundary().items()}}
     solver = sim.solver
     solver.steps_taken = 0  # Verlet: a first-order step, so dt = 0 keeps the velocity (not v^{n-1})
-    solver.step(sim.state, sim._next, 0.0)
+    solver.step(sim.state, sim.state, 0.0)
     half = (solver._dvdt.numpy().copy(), solver._drhodt.numpy().copy())
     solver._rates(solver._sorted)
     np.testing.assert_array_equal(half[0], solver._dvdt.numpy())
     np.testing.assert_array_equal(half[1], solver._drhodt.numpy())
-    sim.state, sim._next = sim._next, sim.state
     after = {**{"f_" + k: v for k, v in sim.fluid().items()}, **{"b_" + k: v for k, v in sim.boundary().items()}}
     for k in ("f_position", "f_velocity", "b_position", "b_velocity", "b_density"):
         np.testing.assert_array_equal(before[k], after[k], err_msg=k)

@@ -12,8 +12,6 @@ from warp_sph.scene import SceneError, load_scene
 from warp_sph.schema import describe
 
 FORMAT_CHOICES = {"vtk": ["vtk"], "usd": ["usd"], "both": ["vtk", "usd"]}
-# Device memory per particle measured on an H100 (benchmarks/README.md): three states, rates, hash grid.
-BYTES_PER_PARTICLE = 132
 
 
 def _parser():
@@ -149,7 +147,8 @@ def run(scene, args) -> int:
             f"c0 = {sim.model.c0:.4g} m/s, first dt = {sim.dt:.3g} s, about {sim.model.fluid_height:g} m of water; "
             f"end time {scene.time.end:g} s (about {scene.time.end / sim.dt:.0f} steps), "
             f"{int(scene.time.end * scene.output.fps + 1e-9) + 1} frames as {', '.join(formats) or 'nothing'} to "
-            f"{out_dir}; estimated device memory {n * BYTES_PER_PARTICLE / 2**20:.1f} MiB."
+            f"{out_dir}; device memory {sim.device_bytes / 2**20:.1f} MiB "
+            f"({sim.device_bytes / n:.0f} bytes per particle)."
         )
         return 0
     end = scene.time.end

@@ -43,8 +43,8 @@ class Simulation:
         self.device = wp.get_device(device or default_device())
         self.model = build(self.scene)
         self.solver = Solver(self.model, self.scene.solver, self.scene.material.viscosity, self.device)
+        # One state, advanced in place: the solver's sorted scratch holds the previous values.
         self.state = self.solver.new_state()
-        self._next = self.solver.new_state()
         self.state.upload(self.model.positions, self.model.velocities, self.model.densities)
         self.time = 0.0
         self.steps = 0
@@ -96,8 +96,7 @@ class Simulation:
         dt = min(self.dt, max_dt)
         if not dt >= self.scene.time.dt_min:
             self._fail_dt(dt)
-        self.solver.step(self.state, self._next, dt, timings)
-        self.state, self._next = self._next, self.state
+        self.solver.step(self.state, self.state, dt, timings)
         self.time += dt
         self.steps += 1
         self.dt = self.solver.stable_dt()
@@ -205,6 +204,11 @@ class Simulation:
             "density": rho,
             "pressure": self.solver.pressure(rho),
         }
+
+    @property
+    def device_bytes(self) -> int:
+        """Device memory of the simulation's arrays: its state and the solver's scratch [bytes]."""
+        return self.state.nbytes + self.solver.nbytes
 
     def summary(self) -> dict:
         """Sizes and counters of the run, as written to ``run.json``."""

@@ -79,13 +79,20 @@ class Solver:
         upper[:d] = np.maximum(model.positions[:, :d].max(axis=0), model.domain_max[:d])
         self.cells = CellList(lower, upper, model.support, n, d, self.device)
         self._sorted = State(n, self.device, previous=self.verlet)
-        self._mid = State(n, self.device)
+        self._mid = None if self.verlet else State(n, self.device, ids=False)
         self._dvdt = wp.zeros(n, dtype=wp.vec3, device=self.device)
         self._drhodt = wp.zeros(n, dtype=float, device=self.device)
         self._dt_bound = wp.full(1, 1.0e30, dtype=float, device=self.device)
         self._reach = wp.zeros(1, dtype=float, device=self.device)
         self._check_count = wp.zeros(2, dtype=int, device=self.device)
         self._check_first = wp.zeros(2, dtype=int, device=self.device)
+
+    @property
+    def nbytes(self) -> int:
+        """Device memory of the solver's scratch (sorted and half-step states, rates, cell list) [bytes]."""
+        rates = 16 * self.n  # dv/dt (vec3) and drho/dt
+        mid = self._mid.nbytes if self._mid is not None else 0
+        return self._sorted.nbytes + mid + rates + self.cells.nbytes
 
     def new_state(self) -> State:
         """A state laid out for this solver (with the Verlet history when the scheme needs it)."""
@@ -125,6 +132,8 @@ class Solver:
     def _rates(self, state: State):
         if self.summation:
             self._density(state)
+        # The half-step scratch has no ids of its own: it is in the sorted state's order.
+        ids = self._sorted.ids
         wp.launch(
             kw.compute_rates,
             self.n,
@@ -136,7 +145,7 @@ class Solver:
                 state.position,
                 state.velocity,
                 state.density,
-                state.ids,
+                ids,
             ],
             outputs=[self._dvdt, self._drhodt, self._dt_bound],
             device=self.device,
@@ -154,6 +163,7 @@ class Solver:
     def step(self, state_in: State, state_out: State, dt: float, timings: dict | None = None):
         """Advances ``state_in`` by ``dt`` [s] into ``state_out`` (cell-sorted order).
 
+        ``state_out`` may be ``state_in`` (the step first copies it, sorted, into scratch); otherwise
         ``state_in`` is not modified. Also records the stable time step for :meth:`stable_dt`. With a
         ``timings`` dict, the device is synchronised after each stage and the seconds spent in
         ``neighbours``, ``forces`` and ``integrate`` are added to it (for benchmarks; slower).
@@ -202,7 +212,7 @@ class Solver:
                 kw.predict_half_step,
                 self.n,
                 inputs=[self.params, s.position, s.velocity, s.density, s.ids, self._dvdt, self._drhodt, 0.5 * dt],
-                outputs=[m.position, m.velocity, m.density, m.ids, self._reach],
+                outputs=[m.position, m.velocity, m.density, self._reach],
                 device=self.device,
             )
             if timings is not None:

@@ -11,16 +11,17 @@ class State:
         position: wp.array[wp.vec3], shape (n,), [m]; z = 0 in 2D.
         velocity: wp.array[wp.vec3], shape (n,), [m/s]; zero for boundary particles.
         density: wp.array[float], shape (n,), [kg/m^3].
-        ids: wp.array[int], shape (n,): each particle's original index (fluid below n_fluid).
+        ids: wp.array[int], shape (n,): each particle's original index (fluid below n_fluid); None in the
+            solver's half-step scratch, which shares the sorted state's ids.
         velocity_prev: wp.array[wp.vec3] or None: velocity one step earlier (Verlet scheme) [m/s].
         density_prev: wp.array[float] or None: density one step earlier (Verlet scheme) [kg/m^3].
     """
 
-    def __init__(self, n: int, device, previous: bool = False):
+    def __init__(self, n: int, device, previous: bool = False, ids: bool = True):
         self.position = wp.zeros(n, dtype=wp.vec3, device=device)
         self.velocity = wp.zeros(n, dtype=wp.vec3, device=device)
         self.density = wp.zeros(n, dtype=float, device=device)
-        self.ids = wp.zeros(n, dtype=int, device=device)
+        self.ids = wp.zeros(n, dtype=int, device=device) if ids else None
         self.velocity_prev = wp.zeros(n, dtype=wp.vec3, device=device) if previous else None
         self.density_prev = wp.zeros(n, dtype=float, device=device) if previous else None
 
@@ -30,10 +31,17 @@ class State:
 
     def arrays(self) -> dict:
         """The state's arrays by name (the ``*_prev`` ones only when present)."""
-        out = {"position": self.position, "velocity": self.velocity, "density": self.density, "ids": self.ids}
+        out = {"position": self.position, "velocity": self.velocity, "density": self.density}
+        if self.ids is not None:
+            out["ids"] = self.ids
         if self.velocity_prev is not None:
             out.update(velocity_prev=self.velocity_prev, density_prev=self.density_prev)
         return out
+
+    @property
+    def nbytes(self) -> int:
+        """Device memory of the state's arrays [bytes]."""
+        return sum(wp.types.type_size_in_bytes(a.dtype) * a.size for a in self.arrays().values())
 
     def assign(self, other: "State"):
         """Copies ``other`` into this state (same size, device and layout)."""
