@@ -12,7 +12,8 @@ Equations (r_ij = x_i - x_j, v_ij = v_i - v_j, grad_i W_ij = r_ij / r W'(r), V_j
     continuity         drho_i/dt = sum_j m_j v_ij . grad_i W_ij + D_i
     delta-SPH          D_i = 2 delta h c0 sum_j (rho_j - rho_i - rho^H_ji) (-r W') / (r^2 + eta^2) V_j
                        (Molteni & Colagrossi 2009; rho^H_ji = 0 for ``molteni``, the hydrostatic part
-                       rho0 ((1 + rho0 g.(x_j - x_i) / B)^(1/7) - 1) for ``fourtakas``, Fourtakas et al. 2019)
+                       rho0 ((1 + rho0 g.(x_j - x_i) / B)^(1/7) - 1) ~ rho0 g.(x_j - x_i) / c0^2 for
+                       ``fourtakas``, Fourtakas et al. 2019)
     momentum           dv_i/dt = -sum_j m_j (p_i/rho_i^2 + p_j/rho_j^2 + Pi_ij) grad_i W_ij + g + f_laminar
     artificial visc.   Pi_ij = -alpha c_ij mu_ij / rho_ij if v_ij . r_ij < 0, mu_ij = h v_ij . r_ij / (r^2 + eta^2)
                        (Monaghan 1992; c_ij, rho_ij pair means)
@@ -206,6 +207,7 @@ def compute_rates(
     ci = sound_speed(p, rhoi)
     support2 = p.kernel.support * p.kernel.support
     diffusion_scale = 2.0 * p.delta * p.h * p.c0
+    hydrostatic_scale = p.rho0 / (p.c0 * p.c0)
 
     acc = wp.vec3(0.0)
     drho = float(0.0)
@@ -237,8 +239,10 @@ def compute_rates(
                     if p.diffusion != DIFFUSION_NONE and fluid_j:
                         drho_ji = rhoj - rhoi
                         if p.diffusion == DIFFUSION_FOURTAKAS:
-                            hyd = 1.0 + p.rho0 * wp.dot(p.gravity, -rij) / p.b_tait
-                            drho_ji -= p.rho0 * (wp.pow(wp.max(hyd, 1.0e-6), 1.0 / 7.0) - 1.0)
+                            # rho0 ((1 + rho0 g.(x_j - x_i) / B)^(1/7) - 1) to first order: the argument's
+                            # excess is 7 g dz / c0^2 < 1e-2 over a kernel support, so the error is < 1e-5
+                            # of the term, and no pow per pair.
+                            drho_ji -= hydrostatic_scale * wp.dot(p.gravity, -rij)
                         drho += diffusion_scale * drho_ji * (-r * dw) / (r2 + p.eta2) * vol_j
                     vr = wp.dot(vij, rij)
                     mu = p.h * vr / (r2 + p.eta2)

@@ -149,6 +149,7 @@ class Solver:
             ],
             outputs=[self._dvdt, self._drhodt, self._dt_bound],
             device=self.device,
+            block_dim=128,  # more resident blocks per SM for this register-heavy loop
         )
 
     def _mark(self, timings, stage):
