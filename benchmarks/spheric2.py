@@ -49,7 +49,7 @@ def mean_neighbours(sim, sample=20000):
     wp.launch(
         kw.list_neighbors,
         n,
-        inputs=[solver.cells.grid, solver.cells.cell_start, s.position, solver.params.kernel.support],
+        inputs=[solver.cells.grid, solver.cells.cell_start, s.pos, solver.params.kernel.support],
         outputs=[count, lists],
         device=sim.device,
     )

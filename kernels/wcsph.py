@@ -142,25 +142,38 @@ def bin_particles(
     wp.atomic_add(count_out, cell, 1)
 
 
+@wp.func
+def pack_records(p: SphParams, x: wp.vec3, v: wp.vec3, rho: float, fluid: bool):
+    """The two 16-byte records the neighbour loop reads: (x, +-rho) and (v, p / rho^2).
+
+    The density's sign marks the kind (negative: boundary particle), so the loop needs no id load.
+    """
+    w = rho
+    if not fluid:
+        w = -rho
+    return wp.vec4(x[0], x[1], x[2], w), wp.vec4(v[0], v[1], v[2], tait_pressure(p, rho) / (rho * rho))
+
+
 @wp.kernel
-def gather_state(
+def gather_records(
     perm: wp.array[int],
+    p: SphParams,
     x: wp.array[wp.vec3],
     v: wp.array[wp.vec3],
     rho: wp.array[float],
     ids: wp.array[int],
-    x_out: wp.array[wp.vec3],
-    v_out: wp.array[wp.vec3],
-    rho_out: wp.array[float],
+    pos_out: wp.array[wp.vec4],
+    vel_out: wp.array[wp.vec4],
     ids_out: wp.array[int],
 ):
-    """Reorders the particle arrays into cell order."""
+    """Reorders the particles into cell order as packed records (see :func:`pack_records`)."""
     i = wp.tid()
     k = perm[i]
-    x_out[i] = x[k]
-    v_out[i] = v[k]
-    rho_out[i] = rho[k]
-    ids_out[i] = ids[k]
+    pid = ids[k]
+    a, b = pack_records(p, x[k], v[k], rho[k], pid < p.n_fluid)
+    pos_out[i] = a
+    vel_out[i] = b
+    ids_out[i] = pid
 
 
 @wp.kernel
@@ -178,32 +191,37 @@ def gather_previous(
     rho_out[i] = rho[k]
 
 
+@wp.func
+def xyz(a: wp.vec4):
+    return wp.vec3(a[0], a[1], a[2])
+
+
 @wp.kernel
 def compute_rates(
     g: CellGrid,
     cell_start: wp.array[int],
     reach: wp.array[float],
     p: SphParams,
-    x: wp.array[wp.vec3],
-    v: wp.array[wp.vec3],
-    rho: wp.array[float],
-    ids: wp.array[int],
+    pos: wp.array[wp.vec4],
+    vel: wp.array[wp.vec4],
     dvdt_out: wp.array[wp.vec3],
     drhodt_out: wp.array[float],
     dt_out: wp.array[float],
 ):
     """One fused pass over neighbours: density rate, acceleration and the particle's stable time step.
 
-    Particles must be binned in ``cell_start`` (by positions at most ``reach[0]`` away from ``x``).
-    ``dt_out[0]`` must hold a large value before the launch; it receives min_i of the stable step without
-    the CFL factor (fluid particles only).
+    Particles must be binned in ``cell_start`` (by positions at most ``reach[0]`` away from ``pos``) and
+    packed by :func:`pack_records`. ``dt_out[0]`` must hold a large value before the launch; it receives
+    min_i of the stable step without the CFL factor (fluid particles only).
     """
     i = wp.tid()
-    xi = x[i]
-    vi = v[i]
-    rhoi = rho[i]
-    fluid_i = ids[i] < p.n_fluid
-    pi_r2 = tait_pressure(p, rhoi) / (rhoi * rhoi)
+    ai = pos[i]
+    bi = vel[i]
+    xi = xyz(ai)
+    vi = xyz(bi)
+    fluid_i = ai[3] > 0.0
+    rhoi = wp.abs(ai[3])
+    pi_r2 = bi[3]
     ci = sound_speed(p, rhoi)
     support2 = p.kernel.support * p.kernel.support
     diffusion_scale = 2.0 * p.delta * p.h * p.c0
@@ -219,20 +237,21 @@ def compute_rates(
         for cy in range(lo[1], hi[1] + 1):
             row = (cz * g.ny + cy) * g.nx
             for j in range(cell_start[row + lo[0]], cell_start[row + hi[0] + 1]):
-                rij = xi - x[j]
+                aj = pos[j]
+                rij = xi - xyz(aj)
                 r2 = wp.dot(rij, rij)
                 if r2 >= support2 or r2 == 0.0:
                     continue
-                fluid_j = ids[j] < p.n_fluid
+                fluid_j = aj[3] > 0.0
                 # Boundary particles interact with fluid only.
                 if not (fluid_i or fluid_j):
                     continue
+                bj = vel[j]
+                rhoj = wp.abs(aj[3])
                 r = wp.sqrt(r2)
                 dw = kernel_dwdr(p.kernel, r)
                 grad = rij * (dw / r)
-                vj = v[j]
-                rhoj = rho[j]
-                vij = vi - vj
+                vij = vi - xyz(bj)
                 drho += p.mass * wp.dot(vij, grad)
                 if fluid_i:
                     vol_j = p.mass / rhoj
@@ -247,7 +266,7 @@ def compute_rates(
                     vr = wp.dot(vij, rij)
                     mu = p.h * vr / (r2 + p.eta2)
                     mu_max = wp.max(mu_max, wp.abs(mu))
-                    pij = pi_r2 + tait_pressure(p, rhoj) / (rhoj * rhoj)
+                    pij = pi_r2 + bj[3]
                     if p.viscosity == VISCOSITY_ARTIFICIAL and vr < 0.0:
                         c_ij = 0.5 * (ci + sound_speed(p, rhoj))
                         pij -= p.alpha * c_ij * mu / (0.5 * (rhoi + rhoj))
@@ -273,7 +292,7 @@ def sum_density(
     cell_start: wp.array[int],
     reach: wp.array[float],
     p: SphParams,
-    x: wp.array[wp.vec3],
+    pos: wp.array[wp.vec4],
     floor: float,
     rho_out: wp.array[float],
 ):
@@ -284,7 +303,7 @@ def sum_density(
     otherwise pull them into clumps and through walls.
     """
     i = wp.tid()
-    xi = x[i]
+    xi = xyz(pos[i])
     s = float(0.0)
     r_search = p.kernel.support + reach[0]
     lo = cell_coord(g, xi - wp.vec3(r_search))
@@ -293,54 +312,65 @@ def sum_density(
         for cy in range(lo[1], hi[1] + 1):
             row = (cz * g.ny + cy) * g.nx
             for j in range(cell_start[row + lo[0]], cell_start[row + hi[0] + 1]):
-                s += kernel_w(p.kernel, wp.length(xi - x[j]))
+                s += kernel_w(p.kernel, wp.length(xi - xyz(pos[j])))
     rho_out[i] = wp.max(p.mass * s, floor)
+
+
+@wp.kernel
+def set_density(p: SphParams, rho: wp.array[float], pos: wp.array[wp.vec4], vel: wp.array[wp.vec4]):
+    """Writes new densities into packed records (keeping each particle's kind)."""
+    i = wp.tid()
+    a = pos[i]
+    b = vel[i]
+    a2, b2 = pack_records(p, xyz(a), xyz(b), rho[i], a[3] > 0.0)
+    pos[i] = a2
+    vel[i] = b2
 
 
 @wp.kernel
 def predict_half_step(
     p: SphParams,
-    x: wp.array[wp.vec3],
-    v: wp.array[wp.vec3],
-    rho: wp.array[float],
-    ids: wp.array[int],
+    pos: wp.array[wp.vec4],
+    vel: wp.array[wp.vec4],
     dvdt: wp.array[wp.vec3],
     drhodt: wp.array[float],
     half_dt: float,
-    x_out: wp.array[wp.vec3],
-    v_out: wp.array[wp.vec3],
-    rho_out: wp.array[float],
+    pos_out: wp.array[wp.vec4],
+    vel_out: wp.array[wp.vec4],
     reach_out: wp.array[float],
 ):
-    """Symplectic predictor (DualSPHysics): state at t + dt/2 from the rates at t.
+    """Symplectic predictor (DualSPHysics): records at t + dt/2 from the rates at t.
 
     ``reach_out[0]`` receives the largest displacement, so the half-step evaluation can reuse the cell
     list built at t by searching that much farther.
     """
     i = wp.tid()
-    r = rho[i] + half_dt * drhodt[i]
-    if ids[i] < p.n_fluid:
-        dx = half_dt * v[i]
-        x_out[i] = x[i] + dx
-        v_out[i] = v[i] + half_dt * dvdt[i]
+    a = pos[i]
+    x = xyz(a)
+    v = xyz(vel[i])
+    fluid = a[3] > 0.0
+    r = wp.abs(a[3]) + half_dt * drhodt[i]
+    if fluid:
+        dx = half_dt * v
+        x = x + dx
+        v = v + half_dt * dvdt[i]
         d = wp.length(dx)
         if d > reach_out[0]:
             wp.atomic_max(reach_out, 0, d)
     else:
-        x_out[i] = x[i]
-        v_out[i] = v[i]
         r = wp.max(r, p.rho0)
-    rho_out[i] = r
+    a2, b2 = pack_records(p, x, v, r, fluid)
+    pos_out[i] = a2
+    vel_out[i] = b2
 
 
 @wp.kernel
 def correct_full_step(
     p: SphParams,
-    x: wp.array[wp.vec3],
-    v: wp.array[wp.vec3],
-    rho: wp.array[float],
+    pos: wp.array[wp.vec4],
+    vel: wp.array[wp.vec4],
     ids: wp.array[int],
-    rho_half: wp.array[float],
+    pos_half: wp.array[wp.vec4],
     dvdt_half: wp.array[wp.vec3],
     drhodt_half: wp.array[float],
     dt: float,
@@ -351,15 +381,18 @@ def correct_full_step(
 ):
     """Symplectic corrector: v and x from the rates at t + dt/2; rho = rho^n (2 - eps) / (2 + eps)."""
     i = wp.tid()
-    eps = -drhodt_half[i] / rho_half[i] * dt
-    r = rho[i] * (2.0 - eps) / (2.0 + eps)
-    if ids[i] < p.n_fluid:
-        v_new = v[i] + dt * dvdt_half[i]
-        x_out[i] = x[i] + (0.5 * dt) * (v[i] + v_new)
+    a = pos[i]
+    x = xyz(a)
+    v = xyz(vel[i])
+    eps = -drhodt_half[i] / wp.abs(pos_half[i][3]) * dt
+    r = wp.abs(a[3]) * (2.0 - eps) / (2.0 + eps)
+    if a[3] > 0.0:
+        v_new = v + dt * dvdt_half[i]
+        x_out[i] = x + (0.5 * dt) * (v + v_new)
         v_out[i] = v_new
     else:
-        x_out[i] = x[i]
-        v_out[i] = v[i]
+        x_out[i] = x
+        v_out[i] = v
         r = wp.max(r, p.rho0)
     rho_out[i] = r
     ids_out[i] = ids[i]
@@ -368,9 +401,8 @@ def correct_full_step(
 @wp.kernel
 def verlet_step(
     p: SphParams,
-    x: wp.array[wp.vec3],
-    v: wp.array[wp.vec3],
-    rho: wp.array[float],
+    pos: wp.array[wp.vec4],
+    vel: wp.array[wp.vec4],
     ids: wp.array[int],
     v_prev: wp.array[wp.vec3],
     rho_prev: wp.array[float],
@@ -392,28 +424,32 @@ def verlet_step(
     v^{n+1} = v^n + dt a^n and rho^{n+1} = rho^n + dt D^n.
     """
     i = wp.tid()
+    a = pos[i]
+    x = xyz(a)
+    v = xyz(vel[i])
+    rho = wp.abs(a[3])
     r = float(0.0)
     if euler == 1:
-        r = rho[i] + dt * drhodt[i]
+        r = rho + dt * drhodt[i]
     else:
         r = rho_prev[i] + 2.0 * dt * drhodt[i]
-    if ids[i] < p.n_fluid:
-        a = dvdt[i]
+    if a[3] > 0.0:
+        acc = dvdt[i]
         v_new = wp.vec3(0.0)
         if euler == 1:
-            v_new = v[i] + dt * a
+            v_new = v + dt * acc
         else:
-            v_new = v_prev[i] + (2.0 * dt) * a
-        x_out[i] = x[i] + dt * v[i] + (0.5 * dt * dt) * a
+            v_new = v_prev[i] + (2.0 * dt) * acc
+        x_out[i] = x + dt * v + (0.5 * dt * dt) * acc
         v_out[i] = v_new
     else:
-        x_out[i] = x[i]
-        v_out[i] = v[i]
+        x_out[i] = x
+        v_out[i] = v
         r = wp.max(r, p.rho0)
     rho_out[i] = r
     ids_out[i] = ids[i]
-    v_prev_out[i] = v[i]
-    rho_prev_out[i] = rho[i]
+    v_prev_out[i] = v
+    rho_prev_out[i] = rho
 
 
 @wp.kernel
@@ -456,18 +492,18 @@ def check_fluid(
 def list_neighbors(
     g: CellGrid,
     cell_start: wp.array[int],
-    x: wp.array[wp.vec3],
+    pos: wp.array[wp.vec4],
     radius: float,
     count_out: wp.array[int],
     list_out: wp.array2d[int],
 ):
     """Neighbours j != i with |x_i - x_j| < radius, by the same cell-range loop the solver uses.
 
-    Writes the count of every particle and the first ``list_out.shape[1]`` neighbour indices (indices into
-    the binned, cell-ordered arrays).
+    ``pos`` holds cell-ordered positions in x, y, z (w is ignored). Writes the count of every particle and
+    the first ``list_out.shape[1]`` neighbour indices (into the cell-ordered arrays).
     """
     i = wp.tid()
-    xi = x[i]
+    xi = xyz(pos[i])
     n = int(0)
     width = list_out.shape[1]
     lo = cell_coord(g, xi - wp.vec3(radius))
@@ -476,8 +512,27 @@ def list_neighbors(
         for cy in range(lo[1], hi[1] + 1):
             row = (cz * g.ny + cy) * g.nx
             for j in range(cell_start[row + lo[0]], cell_start[row + hi[0] + 1]):
-                if j != i and wp.length(xi - x[j]) < radius:
+                if j != i and wp.length(xi - xyz(pos[j])) < radius:
                     if n < width:
                         list_out[i, n] = j
                     n += 1
     count_out[i] = n
+
+
+@wp.kernel
+def unpack_records(
+    pos: wp.array[wp.vec4],
+    vel: wp.array[wp.vec4],
+    ids: wp.array[int],
+    x_out: wp.array[wp.vec3],
+    v_out: wp.array[wp.vec3],
+    rho_out: wp.array[float],
+    ids_out: wp.array[int],
+):
+    """Copies packed, cell-ordered records back into plain state arrays (same order)."""
+    i = wp.tid()
+    a = pos[i]
+    x_out[i] = xyz(a)
+    v_out[i] = xyz(vel[i])
+    rho_out[i] = wp.abs(a[3])
+    ids_out[i] = ids[i]

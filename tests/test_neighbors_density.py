@@ -33,7 +33,7 @@ def test_cell_list_neighbours_equal_brute_force(dim, budget, device, monkeypatch
     x = wp.array(pts, dtype=wp.vec3, device=device)
     cl.build(x)
     perm = cl.perm.numpy()
-    xs = wp.array(pts[perm], dtype=wp.vec3, device=device)
+    xs = wp.array(np.concatenate([pts[perm], np.ones((n, 1), np.float32)], axis=1), dtype=wp.vec4, device=device)
     width = 128
     count = wp.zeros(n, dtype=int, device=device)
     lists = wp.full((n, width), -1, dtype=int, device=device)
@@ -114,7 +114,7 @@ def test_summation_density_of_lattice_is_rho0(name, dim, device):
     cl = CellList(lo, hi, params.kernel.support, len(pts), dim, device)
     cl.build(wp.array(pts, dtype=wp.vec3, device=device))
     perm = cl.perm.numpy()
-    x = wp.array(pts[perm], dtype=wp.vec3, device=device)
+    x = wp.array(np.concatenate([pts[perm], np.ones((len(pts), 1), np.float32)], axis=1), dtype=wp.vec4, device=device)
     rho = wp.zeros(len(pts), dtype=float, device=device)
     reach = wp.zeros(1, dtype=float, device=device)
     # floor 0: the unclamped sum (the solver clamps at rho0 from below), so errors of either sign show.

@@ -97,7 +97,17 @@ def test_dam_break_front_against_martin_moyce(device):
     assert speed_sim == pytest.approx(speed_exp, rel=0.10)
 
 
+def _cpu_backend_available():
+    """Warp compiles CPU kernels with its bundled clang; a GPU-only install may leave it out."""
+    import pathlib
+
+    import warp as wp
+
+    return any((pathlib.Path(wp.__file__).parent / "bin").glob("warp-clang*"))
+
+
 @pytest.mark.skipif("cuda:0" not in __import__("tests.conftest").conftest.DEVICES, reason="needs a GPU")
+@pytest.mark.skipif(not _cpu_backend_available(), reason="Warp's CPU code generator is not installed here")
 @pytest.mark.parametrize("integrator", ["symplectic", "verlet"])
 def test_cpu_and_gpu_agree(integrator):
     """The same scene on the CPU and the GPU: fp32 sums in another order differ by rounding only, so after

@@ -45,6 +45,30 @@ def make_params(model: Model, solver_cfg, viscosity: float) -> kw.SphParams:
     return p
 
 
+class Records:
+    """Cell-ordered particles packed for the neighbour loop (see ``kernels.wcsph.pack_records``).
+
+    Attributes:
+        pos: wp.array[wp.vec4], (n,): position [m] and density [kg/m^3], negative for boundary particles.
+        vel: wp.array[wp.vec4], (n,): velocity [m/s] and p / rho^2 [m^5/(kg s^2)].
+        ids: wp.array[int], (n,) original particle index, or None (the half-step scratch shares the sorted
+            records' ids).
+        velocity_prev, density_prev: the Verlet scheme's previous values in the same order, or None.
+    """
+
+    def __init__(self, n: int, device, ids: bool = True, previous: bool = False):
+        self.pos = wp.zeros(n, dtype=wp.vec4, device=device)
+        self.vel = wp.zeros(n, dtype=wp.vec4, device=device)
+        self.ids = wp.zeros(n, dtype=int, device=device) if ids else None
+        self.velocity_prev = wp.zeros(n, dtype=wp.vec3, device=device) if previous else None
+        self.density_prev = wp.zeros(n, dtype=float, device=device) if previous else None
+
+    @property
+    def nbytes(self) -> int:
+        n = self.pos.shape[0]
+        return n * (32 + (4 if self.ids is not None else 0) + (16 if self.velocity_prev is not None else 0))
+
+
 class Solver:
     """Weakly-compressible SPH with dynamic boundary particles; symplectic or Verlet time integration.
 
@@ -78,8 +102,8 @@ class Solver:
         lower[:d] = np.minimum(model.positions[:, :d].min(axis=0), model.domain_min[:d])
         upper[:d] = np.maximum(model.positions[:, :d].max(axis=0), model.domain_max[:d])
         self.cells = CellList(lower, upper, model.support, n, d, self.device)
-        self._sorted = State(n, self.device, previous=self.verlet)
-        self._mid = None if self.verlet else State(n, self.device, ids=False)
+        self._sorted = Records(n, self.device, previous=self.verlet)
+        self._mid = None if self.verlet else Records(n, self.device, ids=False)
         self._dvdt = wp.zeros(n, dtype=wp.vec3, device=self.device)
         self._drhodt = wp.zeros(n, dtype=float, device=self.device)
         self._dt_bound = wp.full(1, 1.0e30, dtype=float, device=self.device)
@@ -100,14 +124,14 @@ class Solver:
 
     # --- pipeline stages -------------------------------------------------------------------------------
     def _neighbours(self, state: State):
-        """Sorts ``state`` by cell into the solver's sorted state."""
+        """Sorts ``state`` by cell into the solver's packed, sorted records."""
         self.cells.build(state.position)
         s = self._sorted
         wp.launch(
-            kw.gather_state,
+            kw.gather_records,
             self.n,
-            inputs=[self.cells.perm, state.position, state.velocity, state.density, state.ids],
-            outputs=[s.position, s.velocity, s.density, s.ids],
+            inputs=[self.cells.perm, self.params, state.position, state.velocity, state.density, state.ids],
+            outputs=[s.pos, s.vel, s.ids],
             device=self.device,
         )
         if self.verlet:
@@ -120,37 +144,42 @@ class Solver:
             )
         self._reach.zero_()
 
-    def _density(self, state: State):
+    def _density(self, rec: Records):
+        # The density-rate array is free until the rates pass that follows: use it as scratch.
         wp.launch(
             kw.sum_density,
             self.n,
-            inputs=[self.cells.grid, self.cells.cell_start, self._reach, self.params, state.position, self.params.rho0],
-            outputs=[state.density],
+            inputs=[self.cells.grid, self.cells.cell_start, self._reach, self.params, rec.pos, self.params.rho0],
+            outputs=[self._drhodt],
             device=self.device,
         )
+        wp.launch(kw.set_density, self.n, inputs=[self.params, self._drhodt, rec.pos, rec.vel], device=self.device)
 
-    def _rates(self, state: State):
+    def _rates(self, rec: Records):
         if self.summation:
-            self._density(state)
-        # The half-step scratch has no ids of its own: it is in the sorted state's order.
-        ids = self._sorted.ids
+            self._density(rec)
         wp.launch(
             kw.compute_rates,
             self.n,
-            inputs=[
-                self.cells.grid,
-                self.cells.cell_start,
-                self._reach,
-                self.params,
-                state.position,
-                state.velocity,
-                state.density,
-                ids,
-            ],
+            inputs=[self.cells.grid, self.cells.cell_start, self._reach, self.params, rec.pos, rec.vel],
             outputs=[self._dvdt, self._drhodt, self._dt_bound],
             device=self.device,
             block_dim=128,  # more resident blocks per SM for this register-heavy loop
         )
+
+    def _unpack(self, state: State):
+        """Writes the sorted records back into ``state`` (cell order)."""
+        s = self._sorted
+        wp.launch(
+            kw.unpack_records,
+            self.n,
+            inputs=[s.pos, s.vel, s.ids],
+            outputs=[state.position, state.velocity, state.density, state.ids],
+            device=self.device,
+        )
+        if self.verlet:
+            wp.copy(state.velocity_prev, s.velocity_prev)
+            wp.copy(state.density_prev, s.density_prev)
 
     def _mark(self, timings, stage):
         """Adds the wall time since the last mark to ``timings[stage]`` (profiling only: it synchronises)."""
@@ -186,9 +215,8 @@ class Solver:
                 self.n,
                 inputs=[
                     self.params,
-                    s.position,
-                    s.velocity,
-                    s.density,
+                    s.pos,
+                    s.vel,
                     s.ids,
                     s.velocity_prev,
                     s.density_prev,
@@ -212,8 +240,8 @@ class Solver:
             wp.launch(
                 kw.predict_half_step,
                 self.n,
-                inputs=[self.params, s.position, s.velocity, s.density, s.ids, self._dvdt, self._drhodt, 0.5 * dt],
-                outputs=[m.position, m.velocity, m.density, self._reach],
+                inputs=[self.params, s.pos, s.vel, self._dvdt, self._drhodt, 0.5 * dt],
+                outputs=[m.pos, m.vel, self._reach],
                 device=self.device,
             )
             if timings is not None:
@@ -225,7 +253,7 @@ class Solver:
             wp.launch(
                 kw.correct_full_step,
                 self.n,
-                inputs=[self.params, s.position, s.velocity, s.density, s.ids, m.density, self._dvdt, self._drhodt, dt],
+                inputs=[self.params, s.pos, s.vel, s.ids, m.pos, self._dvdt, self._drhodt, dt],
                 outputs=[state_out.position, state_out.velocity, state_out.density, state_out.ids],
                 device=self.device,
             )
@@ -236,7 +264,7 @@ class Solver:
             # Leave state_out with the summation density of its own positions.
             self._neighbours(state_out)
             self._density(self._sorted)
-            state_out.assign(self._sorted)
+            self._unpack(state_out)
             if timings is not None:
                 self._mark(timings, "forces")
 
@@ -246,7 +274,7 @@ class Solver:
         self._neighbours(state)
         self._rates(self._sorted)
         if self.summation:
-            state.assign(self._sorted)
+            self._unpack(state)
 
     def stable_dt(self) -> float:
         """The largest stable time step [s] from the last evaluated rates (CFL, force and viscous limits)."""
