@@ -101,6 +101,7 @@ class CellGrid:
 
     Attributes:
         origin: Lower corner [m].
+        width: Cell width [m].
         inv_width: 1 / cell width [1/m].
         nx: Cells along x.
         ny: Cells along y.
@@ -108,6 +109,7 @@ class CellGrid:
     """
 
     origin: wp.vec3
+    width: float
     inv_width: float
     nx: int
     ny: int
@@ -123,6 +125,39 @@ def cell_coord(g: CellGrid, x: wp.vec3):
         wp.clamp(int(wp.floor(c[1])), 0, g.ny - 1),
         wp.clamp(int(wp.floor(c[2])), 0, g.nz - 1),
     )
+
+
+@wp.func
+def slab_distance(origin: float, width: float, c: int, n: int, x: float):
+    """Distance from x to the slab of cell layer c of n (0 inside). The first and last layers reach to
+    infinity, since particles beyond the grid are clamped into them."""
+    lo = origin + float(c) * width
+    hi = lo + width
+    if c == 0:
+        lo = -1.0e30
+    if c == n - 1:
+        hi = 1.0e30
+    return wp.max(0.0, wp.max(lo - x, x - hi))
+
+
+@wp.func
+def row_range(g: CellGrid, cell_start: wp.array[int], xi: wp.vec3, radius: float, cy: int, cz: int):
+    """Index range of the sorted particles in row (cy, cz) that may lie within ``radius`` of xi.
+
+    Only the cells along x that the sphere reaches at the row's nearest y and z are taken, so rows at the
+    edge of the sphere give short ranges and rows beyond it none: about half the candidates of the full
+    (2k + 1)-cell rows.
+    """
+    dy = slab_distance(g.origin[1], g.width, cy, g.ny, xi[1])
+    dz = slab_distance(g.origin[2], g.width, cz, g.nz, xi[2])
+    rem = radius * radius - dy * dy - dz * dz
+    if rem < 0.0:
+        return 0, 0
+    ext = wp.sqrt(rem)
+    x0 = wp.clamp(int(wp.floor((xi[0] - ext - g.origin[0]) * g.inv_width)), 0, g.nx - 1)
+    x1 = wp.clamp(int(wp.floor((xi[0] + ext - g.origin[0]) * g.inv_width)), 0, g.nx - 1)
+    row = (cz * g.ny + cy) * g.nx
+    return cell_start[row + x0], cell_start[row + x1 + 1]
 
 
 @wp.kernel
@@ -235,8 +270,8 @@ def compute_rates(
     hi = cell_coord(g, xi + wp.vec3(r_search))
     for cz in range(lo[2], hi[2] + 1):
         for cy in range(lo[1], hi[1] + 1):
-            row = (cz * g.ny + cy) * g.nx
-            for j in range(cell_start[row + lo[0]], cell_start[row + hi[0] + 1]):
+            j0, j1 = row_range(g, cell_start, xi, r_search, cy, cz)
+            for j in range(j0, j1):
                 aj = pos[j]
                 rij = xi - xyz(aj)
                 r2 = wp.dot(rij, rij)
@@ -310,8 +345,8 @@ def sum_density(
     hi = cell_coord(g, xi + wp.vec3(r_search))
     for cz in range(lo[2], hi[2] + 1):
         for cy in range(lo[1], hi[1] + 1):
-            row = (cz * g.ny + cy) * g.nx
-            for j in range(cell_start[row + lo[0]], cell_start[row + hi[0] + 1]):
+            j0, j1 = row_range(g, cell_start, xi, r_search, cy, cz)
+            for j in range(j0, j1):
                 s += kernel_w(p.kernel, wp.length(xi - xyz(pos[j])))
     rho_out[i] = wp.max(p.mass * s, floor)
 
@@ -510,8 +545,8 @@ def list_neighbors(
     hi = cell_coord(g, xi + wp.vec3(radius))
     for cz in range(lo[2], hi[2] + 1):
         for cy in range(lo[1], hi[1] + 1):
-            row = (cz * g.ny + cy) * g.nx
-            for j in range(cell_start[row + lo[0]], cell_start[row + hi[0] + 1]):
+            j0, j1 = row_range(g, cell_start, xi, radius, cy, cz)
+            for j in range(j0, j1):
                 if j != i and wp.length(xi - xyz(pos[j])) < radius:
                     if n < width:
                         list_out[i, n] = j

@@ -65,6 +65,7 @@ class CellList:
         if dimensions == 2:
             origin[2] = -0.5 * width
         g.origin = wp.vec3(*origin.tolist())
+        g.width = float(width)
         g.inv_width = float(1.0 / width)
         g.nx, g.ny, g.nz = (int(d) for d in dims)
         self.grid = g
