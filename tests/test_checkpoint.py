@@ -61,7 +61,7 @@ def test_resumed_run_equals_uninterrupted_run_bit_for_bit(tmp_path, integrator):
         assert (part / fname).read_bytes() == (full / fname).read_bytes(), fname
     from pxr import Usd, UsdGeom
 
-    stage = Usd.Stage.Open(str(part / "tiny_cli.usdc"))
+    stage = Usd.Stage.Open(str(part / "tiny_cli.usda"))
     assert stage.GetEndTimeCode() == 3.0
     pts = UsdGeom.Points(stage.GetPrimAtPath("/World/Fluid"))
     assert sorted(pts.GetPointsAttr().GetTimeSamples()) == [0.0, 1.0, 2.0, 3.0]
@@ -128,7 +128,7 @@ def test_stopped_run_leaves_a_readable_series(tmp_path, sig):
         assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
         from pxr import Usd
 
-        assert Usd.Stage.Open(str(out / "tiny_cli.usdc")).GetEndTimeCode() >= 2
+        assert Usd.Stage.Open(str(out / "tiny_cli.usda")).GetEndTimeCode() >= 2
 
 
 def test_unwritable_output_directory_is_reported_before_the_run(tmp_path):

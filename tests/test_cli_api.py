@@ -59,7 +59,7 @@ def test_cli_runs_a_scene_end_to_end(tmp_path):
         "tiny_cli_000002.vtp",
         "tiny_cli_boundary.vtp",
     ]
-    assert (out / "tiny_cli.usdc").stat().st_size > 0
+    assert (out / "tiny_cli.usda").stat().st_size > 0
     info = json.loads((out / "run.json").read_text())
     assert info["simulated_time"] == pytest.approx(0.04) and info["status"] == "finished"
     # --out, --end-time and --format override the scene.

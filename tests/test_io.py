@@ -30,6 +30,21 @@ def tiny_scene(tmp_path, dims=2, end=0.02):
     )
 
 
+def usd_check(path):
+    """Errors usdchecker would report for the stage at ``path``."""
+    from pxr import Usd, UsdUtils
+
+    try:
+        from pxr import UsdValidation
+    except ImportError:
+        checker = UsdUtils.ComplianceChecker()
+        checker.CheckCompliance(str(path))
+        return list(checker.GetErrors()) + list(checker.GetFailedChecks())
+    validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
+    errors = UsdValidation.ValidationContext(validators).Validate(Usd.Stage.Open(str(path)))
+    return [e.GetMessage() for e in errors]
+
+
 @pytest.mark.parametrize("dims", [2, 3])
 def test_vtk_and_usd_read_back(tmp_path, dims):
     pv = pytest.importorskip("pyvista")
@@ -67,7 +82,7 @@ def test_vtk_and_usd_read_back(tmp_path, dims):
     b = pv.read(out / "tiny_boundary.vtp")
     np.testing.assert_array_equal(b.points[:, :dims], sim.boundary()["position"])
 
-    stage = Usd.Stage.Open(str(out / "tiny.usdc"))
+    stage = Usd.Stage.Open(str(out / "tiny.usda"))
     assert stage.GetTimeCodesPerSecond() == 100.0
     assert UsdGeom.GetStageMetersPerUnit(stage) == 1.0
     assert UsdGeom.GetStageUpAxis(stage) == (UsdGeom.Tokens.y if dims == 2 else UsdGeom.Tokens.z)
@@ -83,6 +98,13 @@ def test_vtk_and_usd_read_back(tmp_path, dims):
         np.testing.assert_array_equal(np.array(pv_api.GetPrimvar("pressure").Get(k)), f["pressure"])
     bnd = UsdGeom.Points(stage.GetPrimAtPath("/World/Boundary"))
     assert len(bnd.GetPointsAttr().Get()) == sim.n_boundary
+    assert np.all(np.array(pts.GetWidthsAttr().Get(1)) == np.float32(sim.model.dp))
+    colors = np.array(pv_api.GetPrimvar("displayColor").Get(2))
+    assert colors.shape == (len(written[2][1]["position"]), 3) and np.all((colors >= 0) & (colors <= 1))
+
+    # usdchecker's rules pass: usd-core >= 25 runs them as the UsdValidation validators, older releases
+    # as UsdUtils.ComplianceChecker.
+    assert usd_check(out / "tiny.usda") == []
 
     info = json.loads((out / "run.json").read_text())
     assert info["particles_fluid"] == sim.n_fluid and info["particles_boundary"] == sim.n_boundary

@@ -41,7 +41,16 @@ class OutputWriter:
             from warp_sph.io.usd import UsdStage
 
             up = 2 if sim.model.up_axis == 2 else 1
-            self.usd = UsdStage(self.directory, name, sim.scene.output.fps, up, sim.model.dp, resume=resume)
+            # Colour scale: c0 / 10, the largest speed the sound speed is chosen to resolve (Mach 0.1).
+            self.usd = UsdStage(
+                self.directory,
+                name,
+                sim.scene.output.fps,
+                up,
+                sim.model.dp,
+                speed_scale=sim.model.c0 / 10.0,
+                resume=resume,
+            )
         b = sim.boundary()
         if self.vtk:
             self.vtk.write_boundary(b["position"], {"density": b["density"], "pressure": b["pressure"]})

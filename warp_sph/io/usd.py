@@ -1,8 +1,13 @@
-"""USD stage of a run: the fluid as a time-sampled ``UsdGeom.Points`` prim, the boundary as a static one.
+"""USD output of a run, streamed to disk: one small root stage plus one layer per frame (value clips).
 
-Time code = frame index, ``timeCodesPerSecond`` = frames per simulated second, ``metersPerUnit`` = 1, up
-axis against gravity (Y or Z; USD knows no X-up). Primvars ``density`` [kg/m^3] and ``pressure`` [Pa] are
-vertex-interpolated and time-sampled with the points; ``widths`` are the particle spacing.
+``NAME.usda`` holds the stage metadata (time codes per second = frames per simulated second, time range,
+``metersPerUnit`` = 1, up axis against gravity: Y or Z, since USD knows no X-up), the boundary particles
+as a static ``UsdGeom.Points`` prim, and ``/World/Fluid``, a Points prim whose time samples come from the
+template value clips ``NAME_frames/fluid.NNNNNN.usdc``: frame k's layer holds ``points``, ``velocities``,
+``widths`` (the particle spacing), ``primvars:displayColor`` (speed, on a fixed scale) and the vertex
+primvars ``density`` [kg/m^3] and ``pressure`` [Pa] at time code k. A manifest layer declares the clipped
+attributes, so opening the stage reads only the clip it shows; memory does not grow with the frame count,
+and a stage of thousands of frames opens at once.
 """
 
 import os
@@ -10,16 +15,39 @@ import pathlib
 
 import numpy as np
 
+# Viridis at 5 stops (matplotlib's colour map, sampled), for displayColor by speed.
+_VIRIDIS = np.array(
+    [[0.267, 0.005, 0.329], [0.229, 0.322, 0.546], [0.128, 0.567, 0.551], [0.369, 0.789, 0.383], [0.993, 0.906, 0.144]],
+    dtype=np.float32,
+)
+_CLIPPED = (
+    ("points", "Point3fArray"),
+    ("velocities", "Vector3fArray"),
+    ("widths", "FloatArray"),
+    ("primvars:displayColor", "Color3fArray"),
+    ("primvars:density", "FloatArray"),
+    ("primvars:pressure", "FloatArray"),
+)
+
 
 def _vec3(a):
     a = np.asarray(a, dtype=np.float32)
     if a.shape[1] < 3:
         a = np.concatenate([a, np.zeros((len(a), 3 - a.shape[1]), np.float32)], axis=1)
-    return a
+    return np.ascontiguousarray(a)
+
+
+def speed_colors(velocity, scale: float) -> np.ndarray:
+    """Viridis colours (n, 3) of |velocity| / scale clipped to [0, 1]."""
+    s = np.clip(np.linalg.norm(np.asarray(velocity, np.float32), axis=1) / max(scale, 1e-30), 0.0, 1.0)
+    x = s * (len(_VIRIDIS) - 1)
+    k = np.minimum(x.astype(np.int64), len(_VIRIDIS) - 2)
+    f = (x - k)[:, None]
+    return ((1.0 - f) * _VIRIDIS[k] + f * _VIRIDIS[k + 1]).astype(np.float32)
 
 
 class UsdStage:
-    """Writes frames to one USD stage (``NAME.usdc``), saved when closed.
+    """Streams frames to ``NAME.usda`` + ``NAME_frames/``.
 
     Args:
         directory: Output directory.
@@ -27,58 +55,116 @@ class UsdStage:
         fps: Frames per simulated second (the stage's time codes per second).
         up_axis: 1 for Y-up, 2 for Z-up.
         width: Point width [m] (the particle spacing).
+        speed_scale: Speed shown as the top colour of displayColor [m/s].
+        resume: Keep the frame layers already written (the root is rewritten either way).
     """
 
-    def __init__(self, directory, name: str, fps: float, up_axis: int, width: float, resume: bool = False):
+    def __init__(
+        self,
+        directory,
+        name: str,
+        fps: float,
+        up_axis: int,
+        width: float,
+        speed_scale: float = 1.0,
+        resume: bool = False,
+    ):
         from pxr import Sdf, Usd, UsdGeom, Vt  # imported here so runs without USD output never load pxr
 
-        self._Sdf, self._UsdGeom, self._Vt = Sdf, UsdGeom, Vt
-        self.path = pathlib.Path(directory) / f"{name}.usdc"
-        self._tmp = self.path.with_name(self.path.name + ".tmp.usdc")
-        self.last = -1
-        if resume and self.path.exists():
-            # Continue an interrupted run: frames already in the saved stage are kept (and rewritten alike).
-            self.stage = Usd.Stage.Open(str(self.path))
-            self.last = int(self.stage.GetEndTimeCode())
-        else:
-            self.stage = Usd.Stage.CreateInMemory()
-        self.stage.SetTimeCodesPerSecond(float(fps))
-        self.stage.SetFramesPerSecond(float(fps))
-        self.stage.SetStartTimeCode(0.0)
-        self.stage.SetEndTimeCode(0.0)
-        UsdGeom.SetStageMetersPerUnit(self.stage, 1.0)
-        UsdGeom.SetStageUpAxis(self.stage, UsdGeom.Tokens.z if up_axis == 2 else UsdGeom.Tokens.y)
-        world = UsdGeom.Xform.Define(self.stage, "/World")
-        self.stage.SetDefaultPrim(world.GetPrim())
-        self.fluid = UsdGeom.Points.Define(self.stage, "/World/Fluid")
+        self._Sdf, self._Usd, self._UsdGeom, self._Vt = Sdf, Usd, UsdGeom, Vt
+        self.directory = pathlib.Path(directory)
+        self.name = name
+        self.path = self.directory / f"{name}.usda"
+        self.frames_dir = self.directory / f"{name}_frames"
+        self.frames_dir.mkdir(parents=True, exist_ok=True)
         self.width = float(width)
-        api = UsdGeom.PrimvarsAPI(self.fluid)
-        self._density = api.CreatePrimvar("density", Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex)
-        self._pressure = api.CreatePrimvar("pressure", Sdf.ValueTypeNames.FloatArray, UsdGeom.Tokens.vertex)
+        self.speed_scale = float(speed_scale)
+        self.last = -1
+        if resume:
+            done = sorted(self.frames_dir.glob("fluid.*.usdc"))
+            self.last = int(done[-1].name.split(".")[1]) if done else -1
+        self._write_manifest()
+        stage = Usd.Stage.CreateInMemory()
+        stage.SetTimeCodesPerSecond(float(fps))
+        stage.SetFramesPerSecond(float(fps))
+        UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z if up_axis == 2 else UsdGeom.Tokens.y)
+        world = UsdGeom.Xform.Define(stage, "/World")
+        stage.SetDefaultPrim(world.GetPrim())
+        fluid = UsdGeom.Points.Define(stage, "/World/Fluid")
+        # Declare the clipped attributes here (clips supply values, not definitions).
+        fluid.CreatePointsAttr()
+        fluid.CreateVelocitiesAttr()
+        fluid.CreateWidthsAttr()
+        api = UsdGeom.PrimvarsAPI(fluid)
+        for attr, type_name in _CLIPPED:
+            if attr.startswith("primvars:"):
+                api.CreatePrimvar(attr[9:], getattr(Sdf.ValueTypeNames, type_name), UsdGeom.Tokens.vertex)
+        self._clips = Usd.ClipsAPI(fluid.GetPrim())
+        self._clips.SetClipTemplateAssetPath(f"./{self.frames_dir.name}/fluid.######.usdc")
+        self._clips.SetClipPrimPath("/World/Fluid")
+        self._clips.SetClipTemplateStride(1.0)
+        self._clips.SetClipTemplateStartTime(0.0)
+        self._clips.SetClipManifestAssetPath(f"./{self.frames_dir.name}/manifest.usda")
+        self.stage = stage
+
+    def _write_manifest(self):
+        layer = self._Sdf.Layer.CreateAnonymous(".usda")
+        prim = self._Sdf.CreatePrimInLayer(layer, "/World/Fluid")
+        prim.specifier = self._Sdf.SpecifierOver
+        for attr, type_name in _CLIPPED:
+            spec = self._Sdf.AttributeSpec(prim, attr, getattr(self._Sdf.ValueTypeNames, type_name))
+            if attr.startswith("primvars:"):
+                spec.SetInfo("interpolation", "vertex")
+        self._export(layer, self.frames_dir / "manifest.usda")
+
+    @staticmethod
+    def _export(layer, path: pathlib.Path):
+        tmp = path.with_name(path.stem + ".tmp" + path.suffix)
+        layer.Export(str(tmp))
+        os.replace(tmp, path)
 
     def write_boundary(self, points: np.ndarray):
         """Adds the boundary particles as a static Points prim."""
         b = self._UsdGeom.Points.Define(self.stage, "/World/Boundary")
         b.CreatePointsAttr(self._Vt.Vec3fArray.FromNumpy(_vec3(points)))
         b.CreateWidthsAttr(self._Vt.FloatArray.FromNumpy(np.full(len(points), self.width, np.float32)))
+        b.CreateDisplayColorAttr(self._Vt.Vec3fArray([(0.6, 0.6, 0.6)]))
+        b.CreateDisplayOpacityAttr(self._Vt.FloatArray([0.25]))
 
     def write_frame(self, index: int, points, velocity, density, pressure):
-        """Time-samples frame ``index``."""
+        """Writes frame ``index`` as its own layer, then points the root stage at it."""
+        Vt, Sdf = self._Vt, self._Sdf
         t = float(index)
         n = len(points)
-        self.fluid.GetPointsAttr().Set(self._Vt.Vec3fArray.FromNumpy(_vec3(points)), t)
-        self.fluid.GetVelocitiesAttr().Set(self._Vt.Vec3fArray.FromNumpy(_vec3(velocity)), t)
-        self.fluid.GetWidthsAttr().Set(self._Vt.FloatArray.FromNumpy(np.full(n, self.width, np.float32)))
-        self._density.Set(self._Vt.FloatArray.FromNumpy(np.asarray(density, np.float32)), t)
-        self._pressure.Set(self._Vt.FloatArray.FromNumpy(np.asarray(pressure, np.float32)), t)
+        layer = Sdf.Layer.CreateAnonymous(".usdc")
+        stage = self._Usd.Stage.Open(layer)
+        pts = self._UsdGeom.Points.Define(stage, "/World/Fluid")
+        pts.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(_vec3(points)), t)
+        pts.GetVelocitiesAttr().Set(Vt.Vec3fArray.FromNumpy(_vec3(velocity)), t)
+        pts.GetWidthsAttr().Set(Vt.FloatArray.FromNumpy(np.full(n, self.width, np.float32)), t)
+        api = self._UsdGeom.PrimvarsAPI(pts)
+        vertex = self._UsdGeom.Tokens.vertex
+        color = api.CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray, vertex)
+        color.Set(Vt.Vec3fArray.FromNumpy(speed_colors(velocity, self.speed_scale)), t)
+        api.CreatePrimvar("density", Sdf.ValueTypeNames.FloatArray, vertex).Set(
+            Vt.FloatArray.FromNumpy(np.asarray(density, np.float32)), t
+        )
+        api.CreatePrimvar("pressure", Sdf.ValueTypeNames.FloatArray, vertex).Set(
+            Vt.FloatArray.FromNumpy(np.asarray(pressure, np.float32)), t
+        )
+        self._export(layer, self.frames_dir / f"fluid.{index:06d}.usdc")
         self.last = max(self.last, index)
-        self.stage.SetEndTimeCode(float(max(self.last, 0)))
+        self.save()
 
     def save(self):
-        """Saves the stage as it is now (at checkpoints), through a temporary file and a rename."""
-        self.close()
+        """Rewrites the small root layer for the frames written so far (atomically)."""
+        end = float(max(self.last, 0))
+        self._clips.SetClipTemplateEndTime(end)
+        self.stage.SetStartTimeCode(0.0)
+        self.stage.SetEndTimeCode(end)
+        self._export(self.stage.GetRootLayer(), self.path)
 
     def close(self):
-        """Saves the stage through a temporary file and a rename."""
-        self.stage.GetRootLayer().Export(str(self._tmp))
-        os.replace(self._tmp, self.path)
+        """Writes the root layer a last time."""
+        self.save()

@@ -1,10 +1,12 @@
-"""VTK XML PolyData (``.vtp``, binary, appended raw data) and ParaView ``.pvd`` series, with NumPy only.
+"""VTK XML PolyData (``.vtp``, binary, zlib-compressed appended data) and ParaView ``.pvd`` series.
 
-Each particle is a vertex cell, so ParaView shows the points without a glyph filter. Point arrays:
-``velocity`` [m/s] (3 components, z = 0 in 2D), ``density`` [kg/m^3], ``pressure`` [Pa].
+Written with NumPy and zlib only. Each particle is a vertex cell, so ParaView shows the points without a
+glyph filter. Point arrays: ``velocity`` [m/s] (3 components, z = 0 in 2D), ``density`` [kg/m^3],
+``pressure`` [Pa].
 """
 
 import pathlib
+import zlib
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -21,8 +23,23 @@ def _as3(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a)
 
 
-def vtp_bytes(points: np.ndarray, point_data: dict) -> bytes:
-    """The bytes of a ``.vtp`` file with ``points`` (n, 2 or 3) and named point arrays (n,) or (n, k)."""
+# Uncompressed bytes per compressed block (VTK's own writers use 32 KiB).
+_BLOCK = 1 << 15
+
+
+def _compressed(raw: bytes, level: int) -> bytes:
+    """VTK's zlib layout: UInt64 header [blocks, block size, last block size, compressed sizes...] + blocks."""
+    blocks = [zlib.compress(raw[k : k + _BLOCK], level) for k in range(0, len(raw), _BLOCK)]
+    last = len(raw) - _BLOCK * (len(blocks) - 1) if blocks else 0
+    header = np.array([len(blocks), _BLOCK, last] + [len(b) for b in blocks], dtype=np.uint64)
+    return header.tobytes() + b"".join(blocks)
+
+
+def vtp_bytes(points: np.ndarray, point_data: dict, compress: int = 1) -> bytes:
+    """The bytes of a ``.vtp`` file with ``points`` (n, 2 or 3) and named point arrays (n,) or (n, k).
+
+    ``compress``: zlib level 1-9, or 0 for raw (uncompressed) data.
+    """
     points = _as3(points)
     n = len(points)
     arrays = []  # (xml attributes, data)
@@ -32,7 +49,10 @@ def vtp_bytes(points: np.ndarray, point_data: dict) -> bytes:
     def add(attrs, data):
         nonlocal offset
         data = np.ascontiguousarray(data)
-        raw = np.uint64(data.nbytes).tobytes() + data.tobytes()
+        if compress:
+            raw = _compressed(data.tobytes(), compress)
+        else:
+            raw = np.uint64(data.nbytes).tobytes() + data.tobytes()
         attrs = attrs + f' type="{_VTK_TYPES[data.dtype]}" format="appended" offset="{offset}"'
         offset += len(raw)
         blocks.append(raw)
@@ -54,8 +74,9 @@ def vtp_bytes(points: np.ndarray, point_data: dict) -> bytes:
     offs = add(' Name="offsets"', np.arange(1, n + 1, dtype=np.int64))
     header = (
         '<?xml version="1.0"?>\n'
-        '<VTKFile type="PolyData" version="1.0" byte_order="LittleEndian" header_type="UInt64">\n'
-        "<PolyData>\n"
+        '<VTKFile type="PolyData" version="1.0" byte_order="LittleEndian" header_type="UInt64"'
+        + (' compressor="vtkZLibDataCompressor"' if compress else "")
+        + ">\n<PolyData>\n"
         f'<Piece NumberOfPoints="{n}" NumberOfVerts="{n}" NumberOfLines="0" NumberOfStrips="0" NumberOfPolys="0">\n'
         "<PointData>\n" + "\n".join(pd) + "\n</PointData>\n"
         f"<Points>\n{pts}\n</Points>\n"
