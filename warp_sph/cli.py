@@ -1,4 +1,5 @@
-"""Command line: ``python -m warp_sph SCENE.yaml [--device cpu|cuda:0] [--out DIR] [--end-time T] [--format ...]``.
+"""Command line: ``python -m warp_sph SCENE.yaml [--device cpu|cuda:0] [--out DIR] [--end-time T] [--format ...]``
+and ``python -m warp_sph render OUTPUT_DIR ...`` (see :mod:`warp_sph.render`).
 
 Exit status: 0 done, 1 the simulation failed (frames written so far stay valid), 2 invalid input,
 130 interrupted (Ctrl-C; frames written so far stay valid).
@@ -66,6 +67,11 @@ class Progress:
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv and argv[0] == "render":
+        from warp_sph.render import main as render_main
+
+        return render_main(argv[1:])
     args = _parser().parse_args(argv)
     if args.help_scene:
         print("Scene keys (YAML); vectors have `dimensions` components:\n")

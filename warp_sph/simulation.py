@@ -225,6 +225,7 @@ class Simulation:
             "steps": int(self.steps),
             "simulated_time": float(self.time),
             "wall_time_s": float(self.wall_time),
+            "fps": float(self.scene.output.fps),
             "device": str(self.device),
             "device_name": self.device.name,
         }

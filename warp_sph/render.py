@@ -1,0 +1,295 @@
+"""Offline rendering of a run's output directory with pyvista, off screen (no display or GPU needed).
+
+``python -m warp_sph render OUTPUT_DIR [--to DIR] [--movie out.mp4|out.gif] [--color-by speed|pressure|density]
+[--camera iso|side|top|x,y,z] [--size 1280x720] [--points|--surface] [--frames a:b:step]``
+
+Reads the ``.pvd`` series and the boundary ``.vtp`` the run wrote; writes one PNG per frame with a colour
+bar (with units) and the simulated time, and optionally a GIF (Pillow) or MP4 (imageio-ffmpeg, the
+``movie`` extra). ``--surface`` renders the free surface: the SPH volume fraction splatted on a grid of
+spacing dp/2, its 0.5 isosurface in 3D or the region above 0.5 in 2D, coloured by the chosen field.
+"""
+
+import argparse
+import json
+import os
+import pathlib
+import sys
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+UNITS = {"speed": "speed [m/s]", "pressure": "pressure [Pa]", "density": "density [kg/m^3]"}
+BACKGROUND = "white"
+
+
+class RenderError(ValueError):
+    """Bad render arguments or an output directory without a readable series."""
+
+
+def read_series(directory):
+    """``(name, [(time, path), ...], boundary_path, run_info)`` of an output directory."""
+    directory = pathlib.Path(directory)
+    pvds = sorted(directory.glob("*.pvd"))
+    if not pvds:
+        raise RenderError(f"{directory}: no .pvd series here (run with the vtk format)")
+    pvd = pvds[0]
+    try:
+        sets = ET.parse(pvd).getroot().findall("./Collection/DataSet")
+    except ET.ParseError as err:
+        raise RenderError(f"{pvd}: not a readable series ({err})") from None
+    frames = [(float(d.get("timestep")), directory / d.get("file")) for d in sets]
+    if not frames:
+        raise RenderError(f"{pvd}: the series has no frames")
+    name = pvd.stem
+    boundary = directory / f"{name}_boundary.vtp"
+    info = json.loads((directory / "run.json").read_text()) if (directory / "run.json").exists() else {}
+    return name, frames, boundary if boundary.exists() else None, info
+
+
+def parse_frames(spec, n):
+    """Frame indices from ``a:b:step`` (Python slice syntax, any part optional) or a single index."""
+    if spec is None:
+        return list(range(n))
+    try:
+        if ":" in spec:
+            parts = [int(p) if p.strip() else None for p in spec.split(":")]
+            if len(parts) > 3:
+                raise ValueError
+            return list(range(n))[slice(*parts)]
+        k = int(spec)
+        return [range(n)[k]]
+    except (ValueError, IndexError):
+        raise RenderError(f"--frames: expected a:b:step or an index below {n}, got {spec!r}") from None
+
+
+def parse_size(spec):
+    try:
+        w, h = (int(v) for v in spec.lower().split("x"))
+        if w < 16 or h < 16 or w > 8192 or h > 8192:
+            raise ValueError
+        return w, h
+    except ValueError:
+        raise RenderError(f"--size: expected WIDTHxHEIGHT between 16 and 8192, got {spec!r}") from None
+
+
+def parse_camera(spec):
+    if spec in ("iso", "side", "top"):
+        return spec
+    try:
+        v = np.array([float(c) for c in spec.split(",")])
+        if v.shape != (3,) or not np.any(v):
+            raise ValueError
+        return v
+    except ValueError:
+        raise RenderError(f"--camera: expected iso, side, top or a direction x,y,z, got {spec!r}") from None
+
+
+def field(mesh, color_by):
+    if color_by == "speed":
+        return np.linalg.norm(np.asarray(mesh["velocity"]), axis=1)
+    return np.asarray(mesh[color_by])
+
+
+def _surface(pv, mesh, values, dims, dp):
+    """The fluid's free surface as a pyvista mesh carrying ``values`` interpolated on it."""
+    import warp as wp
+
+    from warp_sph.kernels import splat
+    from warp_sph.smoothing import kernel_params
+
+    wp.config.quiet = True
+    wp.init()
+    pts = np.asarray(mesh.points, dtype=np.float32)
+    h = 1.3 * dp
+    k = kernel_params("wendland_c2", dims, h)
+    spacing = 0.5 * dp
+    lo = pts.min(axis=0) - 2.5 * h
+    hi = pts.max(axis=0) + 2.5 * h
+    if dims == 2:
+        lo[2] = hi[2] = 0.0
+    shape = [max(1, int(np.ceil((hi[a] - lo[a]) / spacing)) + 1) for a in range(3)]
+    axes = [lo[a] + spacing * np.arange(shape[a]) for a in range(3)]
+    nodes = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3).astype(np.float32)
+    device = "cpu"
+    grid = wp.HashGrid(64, 64, 1 if dims == 2 else 64, device=device)
+    x = wp.array(pts, dtype=wp.vec3, device=device)
+    grid.build(x, k.support)
+    frac = wp.zeros(len(nodes), dtype=float, device=device)
+    val = wp.zeros(len(nodes), dtype=float, device=device)
+    wp.launch(
+        splat.splat_fraction,
+        len(nodes),
+        inputs=[
+            grid.id,
+            k,
+            x,
+            wp.array(values.astype(np.float32), dtype=float, device=device),
+            dp**dims,
+            wp.array(nodes, dtype=wp.vec3, device=device),
+        ],
+        outputs=[frac, val],
+        device=device,
+    )
+    img = pv.ImageData(dimensions=shape, spacing=(spacing,) * 3, origin=lo.tolist())
+    # ImageData orders points x fastest; the nodes were built x slowest (ij indexing): reorder.
+    order = np.arange(len(nodes)).reshape(shape).transpose(2, 1, 0).ravel()
+    img["fraction"] = frac.numpy()[order]
+    img["value"] = val.numpy()[order]
+    if dims == 3:
+        return img.contour([0.5], scalars="fraction")
+    return img.threshold(0.5, scalars="fraction")
+
+
+def render(
+    directory,
+    to=None,
+    movie=None,
+    color_by="speed",
+    camera="iso",
+    size=(1280, 720),
+    surface=False,
+    frames=None,
+    progress=True,
+    stream=sys.stdout,
+):
+    """Renders frames of an output directory to PNG files; returns their paths.
+
+    Args:
+        directory: A run's output directory (with a ``.pvd`` series).
+        to: Directory for the PNG files (default ``DIRECTORY/render``).
+        movie: Optional ``.gif`` or ``.mp4`` path assembled from the PNGs.
+        color_by: ``speed``, ``pressure`` or ``density``.
+        camera: ``iso``, ``side``, ``top`` or a view direction (3-vector).
+        size: Image size in pixels (width, height).
+        surface: Render the free surface instead of the particles.
+        frames: Frame indices to render (default: all).
+        progress: Print a progress bar.
+    """
+    os.environ.setdefault("PYVISTA_OFF_SCREEN", "true")
+    import pyvista as pv
+
+    stream = stream or sys.stdout
+
+    pv.OFF_SCREEN = True
+    if color_by not in UNITS:
+        raise RenderError(f"--color-by: expected one of {', '.join(UNITS)}, got {color_by!r}")
+    if movie is not None and pathlib.Path(movie).suffix.lower() not in (".gif", ".mp4"):
+        raise RenderError(f"--movie: expected a .gif or .mp4 file name, got {movie!r}")
+    name, series, boundary_path, info = read_series(directory)
+    picks = list(range(len(series))) if frames is None else frames
+    out = pathlib.Path(to) if to else pathlib.Path(directory) / "render"
+    out.mkdir(parents=True, exist_ok=True)
+    dims = int(info.get("dimensions", 3))
+    dp = float(info.get("particle_spacing", 0.0))
+    if surface and dp <= 0.0:
+        raise RenderError(f"{directory}: run.json gives no particle_spacing, which --surface needs")
+    meshes = {k: pv.read(series[k][1]) for k in picks}
+    values = {k: field(m, color_by) for k, m in meshes.items()}
+    lo = min(float(v.min()) for v in values.values())
+    hi = max(float(v.max()) for v in values.values())
+    clim = (lo, hi if hi > lo else lo + 1.0)
+    boundary = pv.read(boundary_path) if boundary_path else None
+    paths = []
+    for count, k in enumerate(picks, 1):
+        time, _ = series[k]
+        mesh = meshes[k]
+        plotter = pv.Plotter(off_screen=True, window_size=list(size))
+        plotter.set_background(BACKGROUND)
+        if boundary is not None:
+            plotter.add_mesh(boundary, color="gray", opacity=0.25, point_size=2, render_points_as_spheres=False)
+        bar = {"title": UNITS[color_by], "color": "black", "vertical": False, "fmt": "%.3g"}
+        if surface:
+            surf = _surface(pv, mesh, values[k], dims, dp)
+            plotter.add_mesh(surf, scalars="value", clim=clim, cmap="viridis", scalar_bar_args=bar, smooth_shading=True)
+        else:
+            mesh[UNITS[color_by]] = values[k]
+            plotter.add_mesh(
+                mesh,
+                scalars=UNITS[color_by],
+                clim=clim,
+                cmap="viridis",
+                point_size=max(2, size[1] // 180),
+                render_points_as_spheres=True,
+                scalar_bar_args=bar,
+            )
+        plotter.add_text(f"{name}   t = {time:.4f} s", position="upper_left", font_size=12, color="black")
+        _set_camera(plotter, camera, dims)
+        path = out / f"{name}_{k:06d}.png"
+        plotter.screenshot(str(path))
+        plotter.close()
+        paths.append(path)
+        if progress:
+            done = int(30 * count / len(picks))
+            print(
+                f"\rrendering [{'#' * done}{'.' * (30 - done)}] {count}/{len(picks)} frames",
+                end="",
+                file=stream,
+                flush=True,
+            )
+    if progress:
+        print(file=stream)
+    if movie is not None:
+        write_movie(paths, movie, fps=float(info.get("fps", 0)) or 25.0)
+    return paths
+
+
+def _set_camera(plotter, camera, dims):
+    if dims == 2 and isinstance(camera, str):
+        plotter.view_xy()
+    elif isinstance(camera, str):
+        {"iso": plotter.view_isometric, "side": plotter.view_xz, "top": plotter.view_xy}[camera]()
+    else:
+        plotter.view_vector(camera)
+    plotter.reset_camera()
+
+
+def write_movie(paths, movie, fps=25.0):
+    """Assembles PNG frames into a GIF (Pillow) or an MP4 (imageio with imageio-ffmpeg)."""
+    movie = pathlib.Path(movie)
+    if movie.suffix.lower() == ".gif":
+        from PIL import Image
+
+        images = [Image.open(p).convert("P", palette=Image.Palette.ADAPTIVE) for p in paths]
+        images[0].save(movie, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+        return
+    try:
+        import imageio.v2 as imageio
+    except ImportError:
+        raise RenderError("--movie .mp4 needs imageio and imageio-ffmpeg: pip install -e '.[movie]'") from None
+    with imageio.get_writer(movie, fps=fps, macro_block_size=1) as w:
+        for p in paths:
+            w.append_data(imageio.imread(p))
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m warp_sph render", description="Render a run's frames to PNG.")
+    p.add_argument("directory", help="output directory of a run (with a .pvd series)")
+    p.add_argument("--to", help="directory for the PNG files (default: DIRECTORY/render)")
+    p.add_argument("--movie", help="also assemble a .gif or .mp4")
+    p.add_argument("--color-by", default="speed", help="speed, pressure or density")
+    p.add_argument("--camera", default="iso", help="iso, side, top or a view direction x,y,z")
+    p.add_argument("--size", default="1280x720", help="image size WIDTHxHEIGHT [pixels]")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--points", action="store_true", help="render particles as points (default)")
+    mode.add_argument("--surface", action="store_true", help="render the free surface")
+    p.add_argument("--frames", help="frames to render, a:b:step (Python slice) or one index")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    args = p.parse_args(argv)
+    try:
+        _, series, _, _ = read_series(args.directory)
+        paths = render(
+            args.directory,
+            to=args.to,
+            movie=args.movie,
+            color_by=args.color_by,
+            camera=parse_camera(args.camera),
+            size=parse_size(args.size),
+            surface=args.surface,
+            frames=parse_frames(args.frames, len(series)),
+            progress=not args.quiet,
+        )
+    except RenderError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(f"{len(paths)} frame(s) rendered to {paths[0].parent}" + (f"; movie {args.movie}" if args.movie else ""))
+    return 0
