@@ -139,3 +139,14 @@ def test_exporters_stream_memory_stays_flat(tmp_path):
             rss[k] = _rss_mib()
     writer.close(sim.summary())
     assert rss[199] - rss[50] < 25.0, rss
+
+
+def test_mp4_movie(run_dir, tmp_path):
+    pytest.importorskip("imageio_ffmpeg")
+    out, _ = run_dir
+    movie = tmp_path / "m.mp4"
+    assert (
+        render_main([str(out), "--to", str(tmp_path / "png"), "--size", "160x96", "--movie", str(movie), "--quiet"])
+        == 0
+    )
+    assert movie.stat().st_size > 0
