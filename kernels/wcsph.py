@@ -57,7 +57,8 @@ class SphParams:
         alpha: Artificial viscosity coefficient [-].
         nu: Kinematic viscosity [m^2/s] (laminar model).
         viscosity: VISCOSITY_ARTIFICIAL or VISCOSITY_LAMINAR.
-        gravity: Gravity plus any body force [m/s^2].
+        gravity: Gravity [m/s^2] (also sets the hydrostatic part of the delta-SPH diffusion).
+        body_force: Any other constant acceleration [m/s^2] (e.g. the driving force of Poiseuille flow).
         domain_min: Lower corner of the box the fluid must stay in [m].
         domain_max: Upper corner of that box [m].
     """
@@ -76,6 +77,7 @@ class SphParams:
     nu: float
     viscosity: int
     gravity: wp.vec3
+    body_force: wp.vec3
     domain_min: wp.vec3
     domain_max: wp.vec3
 
@@ -310,7 +312,7 @@ def compute_rates(
                         acc += (p.mass * p.nu * (rhoi + rhoj) / (rhoi * rhoj) * r * dw / (r2 + p.eta2)) * vij
 
     if fluid_i:
-        acc += p.gravity
+        acc += p.gravity + p.body_force
         dt_force = wp.sqrt(p.h / wp.max(wp.length(acc), 1.0e-20))
         dt_cv = p.h / (ci + mu_max)
         dt_i = wp.min(dt_force, dt_cv)

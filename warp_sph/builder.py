@@ -36,6 +36,7 @@ class Model:
         c0: Reference speed of sound [m/s].
         b_tait: Tait stiffness rho0 c0^2 / gamma [Pa].
         gravity: Gravity as a 3-vector [m/s^2].
+        body_force: Any other constant acceleration, 3-vector [m/s^2].
         up_axis: Index of the axis against gravity (last axis when there is no gravity).
         domain_min: Lower corner of the fluid's domain, 3-vector [m] (unused axes unbounded).
         domain_max: Upper corner [m].
@@ -60,6 +61,7 @@ class Model:
     domain_max: np.ndarray
     fluid_height: float
     boundary_owner: np.ndarray = None
+    body_force: np.ndarray = None
 
     @property
     def n_boundary(self) -> int:
@@ -163,6 +165,24 @@ def _boundary_particles(scene: Scene, dp: float, layers_auto: int):
     return np.concatenate(chunks), np.concatenate(owners)
 
 
+def velocity_field(field, pts: np.ndarray, rho0: float):
+    """Initial velocity (n, d) [m/s] and pressure (n,) [Pa] of a named field at lattice points (n, d).
+
+    taylor_green (2D; in 3D the same field in every x-y plane): u = -U cos(k x) sin(k y),
+    v = U sin(k x) cos(k y), p = -rho0 U^2 / 4 (cos(2 k x) + cos(2 k y)), k = 2 pi / L.
+    """
+    n, d = pts.shape
+    if field is None:
+        return np.zeros((n, d)), np.zeros(n)
+    u0, k = field.amplitude, 2.0 * math.pi / field.wavelength
+    x, y = pts[:, 0], pts[:, 1]
+    v = np.zeros((n, d))
+    v[:, 0] = -u0 * np.cos(k * x) * np.sin(k * y)
+    v[:, 1] = u0 * np.sin(k * x) * np.cos(k * y)
+    p = -rho0 * u0 * u0 / 4.0 * (np.cos(2 * k * x) + np.cos(2 * k * y))
+    return v, p
+
+
 def _up_axis(scene: Scene) -> int:
     g = np.array(scene.gravity)
     if not np.any(g):
@@ -187,16 +207,19 @@ def build(scene: Scene) -> Model:
     g = np.array(scene.gravity, dtype=np.float64)
     rho0 = scene.material.density
 
-    fluid, vel, top, blocks, block_id = [], [], [], [], []
+    fluid, vel, top, blocks, block_id, p_field = [], [], [], [], [], []
     for bi, blk in enumerate(scene.fluid_blocks):
         pts = _lattice(np.array(blk.min), np.array(blk.max), dp, d)
         fluid.append(pts)
-        vel.append(np.tile(np.array(blk.velocity), (len(pts), 1)))
+        v_field, p_blk = velocity_field(blk.velocity_field, pts, rho0)
+        vel.append(np.tile(np.array(blk.velocity), (len(pts), 1)) + v_field)
+        p_field.append(p_blk)
         top.append(np.full(len(pts), blk.max[up]))
         blocks.append((np.array(blk.min), np.array(blk.max)))
         block_id.append(np.full(len(pts), bi))
     fluid = np.concatenate(fluid)
     block_id = np.concatenate(block_id)
+    p_field = np.concatenate(p_field)
     vel = np.concatenate(vel)
     top = np.concatenate(top)
 
@@ -228,6 +251,8 @@ def build(scene: Scene) -> Model:
 
     g3 = np.zeros(3)
     g3[:d] = g
+    f3 = np.zeros(3)
+    f3[:d] = scene.body_force
     dmin = np.full(3, -1e30)
     dmax = np.full(3, 1e30)
     dmin[:d] = scene.domain.min
@@ -250,10 +275,15 @@ def build(scene: Scene) -> Model:
         domain_min=dmin,
         domain_max=dmax,
         fluid_height=fluid_height,
+        body_force=f3,
     )
     # Hydrostatic start: a fluid particle's depth below its block's top; a wall particle's depth below the
     # top of the fluid above it (blocks whose horizontal extent, widened by the support, covers it).
     rho_f = model.hydrostatic_density(top - fluid[:, up])
+    if np.any(p_field):
+        # Add the velocity field's own pressure: rho = rho0 (1 + p / B)^(1/7) of the summed pressure.
+        p_total = b_tait * ((rho_f / rho0) ** GAMMA - 1.0) + p_field
+        rho_f = rho0 * np.maximum(1.0 + p_total / b_tait, 1e-6) ** (1.0 / GAMMA)
     depth_b = np.full(len(bnd), -1.0)
     horizontal = [a for a in range(d) if a != up]
     for lo, hi in blocks:

@@ -145,6 +145,8 @@ class _Checker:
             if key.default is REQUIRED:
                 self.fail(path, "missing required key")
             raw = key.default
+            if raw is None and key.kind == "section":
+                return None  # an optional block left out
             if key.kind in ("section", "blocks", "variants", "choices", "vector"):
                 return self.value(key, raw, path)
             return raw
@@ -152,6 +154,8 @@ class _Checker:
         if key.auto and raw == "auto":
             return "auto"
         if kind == "section":
+            if raw is None and key.default is None:
+                return None
             return self.section(key, raw, path + ".")
         if kind in ("blocks", "variants"):
             if not isinstance(raw, list):

@@ -72,6 +72,10 @@ SCENE = Key(
             },
         ),
         "gravity": Key("vector", "gravitational acceleration", default=None, unit="m/s^2"),
+        "body_force": Key(
+            "vector", "another constant acceleration on the fluid, e.g. a pressure gradient / rho", default=None,
+            unit="m/s^2",
+        ),
         "material": Key(
             "section",
             "the fluid",
@@ -147,6 +151,19 @@ SCENE = Key(
                 "min": Key("vector", "lower corner", unit="m"),
                 "max": Key("vector", "upper corner", unit="m"),
                 "velocity": Key("vector", "initial velocity", default=None, unit="m/s"),
+                "velocity_field": Key(
+                    "section",
+                    "an initial velocity field added to velocity (and its pressure, for taylor_green)",
+                    default=None,
+                    keys={
+                        "type": Key("choice", "the field", choices=("taylor_green",)),
+                        "amplitude": Key("float", "velocity amplitude U", default=1.0, unit="m/s", low=0.0),
+                        "wavelength": Key(
+                            "float", "period L of the field along each axis", default=1.0, unit="m", low=0.0,
+                            low_open=True,
+                        ),
+                    },
+                ),
             },
         ),
         "boundaries": Key(

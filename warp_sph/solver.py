@@ -40,6 +40,7 @@ def make_params(model: Model, solver_cfg, viscosity: float) -> kw.SphParams:
     p.nu = float(viscosity)
     p.viscosity = int(_VISCOSITY[solver_cfg.viscosity_model])
     p.gravity = wp.vec3(*model.gravity.tolist())
+    p.body_force = wp.vec3(*(model.body_force if model.body_force is not None else np.zeros(3)).tolist())
     p.domain_min = wp.vec3(*model.domain_min.tolist())
     p.domain_max = wp.vec3(*model.domain_max.tolist())
     return p
