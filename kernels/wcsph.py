@@ -61,6 +61,7 @@ class SphParams:
         body_force: Any other constant acceleration [m/s^2] (e.g. the driving force of Poiseuille flow).
         domain_min: Lower corner of the box the fluid must stay in [m].
         domain_max: Upper corner of that box [m].
+        period: Domain length along periodic axes, 0 along the others [m].
     """
 
     kernel: KernelParams
@@ -80,6 +81,17 @@ class SphParams:
     body_force: wp.vec3
     domain_min: wp.vec3
     domain_max: wp.vec3
+    period: wp.vec3
+
+
+@wp.func
+def wrap_position(p: SphParams, x: wp.vec3):
+    """x moved into [domain_min, domain_min + period) along periodic axes."""
+    out = x
+    for a in range(3):
+        if p.period[a] > 0.0:
+            out[a] = x[a] - p.period[a] * wp.floor((x[a] - p.domain_min[a]) / p.period[a])
+    return out
 
 
 @wp.func
@@ -101,64 +113,141 @@ def sound_speed(p: SphParams, rho: float):
 class CellGrid:
     """A dense grid of cells over the bounding box of every particle the run can have.
 
+    Along a periodic axis the grid spans exactly one period, its cells wrap around, and distances are
+    taken to the nearest periodic image.
+
     Attributes:
         origin: Lower corner [m].
-        width: Cell width [m].
-        inv_width: 1 / cell width [1/m].
+        width: Cell width per axis [m].
+        inv_width: 1 / cell width per axis [1/m].
+        period: Length of each periodic axis [m]; 0 for the others.
+        periodic: 1 if any axis is periodic.
         nx: Cells along x.
         ny: Cells along y.
         nz: Cells along z (1 in 2D).
     """
 
     origin: wp.vec3
-    width: float
-    inv_width: float
+    width: wp.vec3
+    inv_width: wp.vec3
+    period: wp.vec3
+    periodic: int
     nx: int
     ny: int
     nz: int
 
 
 @wp.func
+def wrap_cell(c: int, n: int, periodic: bool):
+    """A cell index wrapped (periodic axis) or clamped (others) into [0, n)."""
+    if periodic:
+        return ((c % n) + n) % n
+    return wp.clamp(c, 0, n - 1)
+
+
+@wp.func
+def raw_cell(g: CellGrid, a: int, x: float):
+    return int(wp.floor((x - g.origin[a]) * g.inv_width[a]))
+
+
+@wp.func
 def cell_coord(g: CellGrid, x: wp.vec3):
-    """Integer cell coordinates of x, clamped into the grid."""
-    c = (x - g.origin) * g.inv_width
+    """Integer cell coordinates of x, wrapped along periodic axes and clamped along the others."""
     return wp.vec3i(
-        wp.clamp(int(wp.floor(c[0])), 0, g.nx - 1),
-        wp.clamp(int(wp.floor(c[1])), 0, g.ny - 1),
-        wp.clamp(int(wp.floor(c[2])), 0, g.nz - 1),
+        wrap_cell(raw_cell(g, 0, x[0]), g.nx, g.period[0] > 0.0),
+        wrap_cell(raw_cell(g, 1, x[1]), g.ny, g.period[1] > 0.0),
+        wrap_cell(raw_cell(g, 2, x[2]), g.nz, g.period[2] > 0.0),
     )
 
 
 @wp.func
-def slab_distance(origin: float, width: float, c: int, n: int, x: float):
-    """Distance from x to the slab of cell layer c of n (0 inside). The first and last layers reach to
-    infinity, since particles beyond the grid are clamped into them."""
-    lo = origin + float(c) * width
-    hi = lo + width
-    if c == 0:
-        lo = -1.0e30
-    if c == n - 1:
-        hi = 1.0e30
+def query_range(g: CellGrid, xi: wp.vec3, r: float):
+    """Cell layers (lo, hi) to search around xi; periodic axes unwrapped, at most one period wide."""
+    lo = wp.vec3i(0)
+    hi = wp.vec3i(0)
+    for a in range(3):
+        n = g.nx
+        if a == 1:
+            n = g.ny
+        if a == 2:
+            n = g.nz
+        c0 = raw_cell(g, a, xi[a] - r)
+        c1 = raw_cell(g, a, xi[a] + r)
+        if g.period[a] > 0.0:
+            c1 = wp.min(c1, c0 + n - 1)
+        else:
+            c0 = wp.clamp(c0, 0, n - 1)
+            c1 = wp.clamp(c1, 0, n - 1)
+        lo[a] = c0
+        hi[a] = c1
+    return lo, hi
+
+
+@wp.func
+def min_image(g: CellGrid, r: wp.vec3):
+    """The separation vector to the nearest periodic image."""
+    if g.periodic == 0:
+        return r
+    out = r
+    for a in range(3):
+        if g.period[a] > 0.0:
+            out[a] = r[a] - g.period[a] * wp.round(r[a] / g.period[a])
+    return out
+
+
+@wp.func
+def slab_distance(g: CellGrid, a: int, c: int, n: int, x: float):
+    """Distance from x to cell layer c along axis a (0 inside). On a non-periodic axis the first and last
+    layers reach to infinity, since particles beyond the grid are clamped into them."""
+    lo = g.origin[a] + float(c) * g.width[a]
+    hi = lo + g.width[a]
+    if g.period[a] == 0.0:
+        if c == 0:
+            lo = -1.0e30
+        if c == n - 1:
+            hi = 1.0e30
     return wp.max(0.0, wp.max(lo - x, x - hi))
 
 
 @wp.func
-def row_range(g: CellGrid, cell_start: wp.array[int], xi: wp.vec3, radius: float, cy: int, cz: int):
-    """Index range of the sorted particles in row (cy, cz) that may lie within ``radius`` of xi.
+def row_segment(g: CellGrid, cell_start: wp.array[int], xi: wp.vec3, radius: float, cy: int, cz: int, seg: int):
+    """Index range ``seg`` (0 or 1) of the sorted particles in row (cy, cz) that may lie within ``radius``.
 
     Only the cells along x that the sphere reaches at the row's nearest y and z are taken, so rows at the
-    edge of the sphere give short ranges and rows beyond it none: about half the candidates of the full
-    (2k + 1)-cell rows.
+    edge of the sphere give short ranges and rows beyond it none. Along a periodic x the run of cells may
+    wrap around, giving a second segment; otherwise segment 1 is empty.
     """
-    dy = slab_distance(g.origin[1], g.width, cy, g.ny, xi[1])
-    dz = slab_distance(g.origin[2], g.width, cz, g.nz, xi[2])
+    dy = slab_distance(g, 1, cy, g.ny, xi[1])
+    dz = slab_distance(g, 2, cz, g.nz, xi[2])
     rem = radius * radius - dy * dy - dz * dz
     if rem < 0.0:
         return 0, 0
     ext = wp.sqrt(rem)
-    x0 = wp.clamp(int(wp.floor((xi[0] - ext - g.origin[0]) * g.inv_width)), 0, g.nx - 1)
-    x1 = wp.clamp(int(wp.floor((xi[0] + ext - g.origin[0]) * g.inv_width)), 0, g.nx - 1)
-    row = (cz * g.ny + cy) * g.nx
+    x0 = raw_cell(g, 0, xi[0] - ext)
+    x1 = raw_cell(g, 0, xi[0] + ext)
+    nx = g.nx
+    if g.period[0] > 0.0:
+        x1 = wp.min(x1, x0 + nx - 1)
+        if x0 < 0:
+            if seg == 0:
+                x0 = x0 + nx
+                x1 = nx - 1
+            else:
+                x0 = 0
+        elif x1 >= nx:
+            if seg == 0:
+                x1 = nx - 1
+            else:
+                x0 = 0
+                x1 = x1 - nx
+        elif seg == 1:
+            return 0, 0
+    else:
+        if seg == 1:
+            return 0, 0
+        x0 = wp.clamp(x0, 0, nx - 1)
+        x1 = wp.clamp(x1, 0, nx - 1)
+    row = (wrap_cell(cz, g.nz, g.period[2] > 0.0) * g.ny + wrap_cell(cy, g.ny, g.period[1] > 0.0)) * nx
     return cell_start[row + x0], cell_start[row + x1 + 1]
 
 
@@ -268,48 +357,48 @@ def compute_rates(
     drho = float(0.0)
     mu_max = float(0.0)
     r_search = p.kernel.support + reach[0]
-    lo = cell_coord(g, xi - wp.vec3(r_search))
-    hi = cell_coord(g, xi + wp.vec3(r_search))
+    lo, hi = query_range(g, xi, r_search)
     for cz in range(lo[2], hi[2] + 1):
         for cy in range(lo[1], hi[1] + 1):
-            j0, j1 = row_range(g, cell_start, xi, r_search, cy, cz)
-            for j in range(j0, j1):
-                aj = pos[j]
-                rij = xi - xyz(aj)
-                r2 = wp.dot(rij, rij)
-                if r2 >= support2 or r2 == 0.0:
-                    continue
-                fluid_j = aj[3] > 0.0
-                # Boundary particles interact with fluid only.
-                if not (fluid_i or fluid_j):
-                    continue
-                bj = vel[j]
-                rhoj = wp.abs(aj[3])
-                r = wp.sqrt(r2)
-                dw = kernel_dwdr(p.kernel, r)
-                grad = rij * (dw / r)
-                vij = vi - xyz(bj)
-                drho += p.mass * wp.dot(vij, grad)
-                if fluid_i:
-                    vol_j = p.mass / rhoj
-                    if p.diffusion != DIFFUSION_NONE and fluid_j:
-                        drho_ji = rhoj - rhoi
-                        if p.diffusion == DIFFUSION_FOURTAKAS:
-                            # rho0 ((1 + rho0 g.(x_j - x_i) / B)^(1/7) - 1) to first order: the argument's
-                            # excess is 7 g dz / c0^2 < 1e-2 over a kernel support, so the error is < 1e-5
-                            # of the term, and no pow per pair.
-                            drho_ji -= hydrostatic_scale * wp.dot(p.gravity, -rij)
-                        drho += diffusion_scale * drho_ji * (-r * dw) / (r2 + p.eta2) * vol_j
-                    vr = wp.dot(vij, rij)
-                    mu = p.h * vr / (r2 + p.eta2)
-                    mu_max = wp.max(mu_max, wp.abs(mu))
-                    pij = pi_r2 + bj[3]
-                    if p.viscosity == VISCOSITY_ARTIFICIAL and vr < 0.0:
-                        c_ij = 0.5 * (ci + sound_speed(p, rhoj))
-                        pij -= p.alpha * c_ij * mu / (0.5 * (rhoi + rhoj))
-                    acc -= (p.mass * pij) * grad
-                    if p.viscosity == VISCOSITY_LAMINAR:
-                        acc += (p.mass * p.nu * (rhoi + rhoj) / (rhoi * rhoj) * r * dw / (r2 + p.eta2)) * vij
+            for seg in range(2):
+                j0, j1 = row_segment(g, cell_start, xi, r_search, cy, cz, seg)
+                for j in range(j0, j1):
+                    aj = pos[j]
+                    rij = min_image(g, xi - xyz(aj))
+                    r2 = wp.dot(rij, rij)
+                    if r2 >= support2 or r2 == 0.0:
+                        continue
+                    fluid_j = aj[3] > 0.0
+                    # Boundary particles interact with fluid only.
+                    if not (fluid_i or fluid_j):
+                        continue
+                    bj = vel[j]
+                    rhoj = wp.abs(aj[3])
+                    r = wp.sqrt(r2)
+                    dw = kernel_dwdr(p.kernel, r)
+                    grad = rij * (dw / r)
+                    vij = vi - xyz(bj)
+                    drho += p.mass * wp.dot(vij, grad)
+                    if fluid_i:
+                        vol_j = p.mass / rhoj
+                        if p.diffusion != DIFFUSION_NONE and fluid_j:
+                            drho_ji = rhoj - rhoi
+                            if p.diffusion == DIFFUSION_FOURTAKAS:
+                                # rho0 ((1 + rho0 g.(x_j - x_i) / B)^(1/7) - 1) to first order: the argument's
+                                # excess is 7 g dz / c0^2 < 1e-2 over a kernel support, so the error is < 1e-5
+                                # of the term, and no pow per pair.
+                                drho_ji -= hydrostatic_scale * wp.dot(p.gravity, -rij)
+                            drho += diffusion_scale * drho_ji * (-r * dw) / (r2 + p.eta2) * vol_j
+                        vr = wp.dot(vij, rij)
+                        mu = p.h * vr / (r2 + p.eta2)
+                        mu_max = wp.max(mu_max, wp.abs(mu))
+                        pij = pi_r2 + bj[3]
+                        if p.viscosity == VISCOSITY_ARTIFICIAL and vr < 0.0:
+                            c_ij = 0.5 * (ci + sound_speed(p, rhoj))
+                            pij -= p.alpha * c_ij * mu / (0.5 * (rhoi + rhoj))
+                        acc -= (p.mass * pij) * grad
+                        if p.viscosity == VISCOSITY_LAMINAR:
+                            acc += (p.mass * p.nu * (rhoi + rhoj) / (rhoi * rhoj) * r * dw / (r2 + p.eta2)) * vij
 
     if fluid_i:
         acc += p.gravity + p.body_force
@@ -343,13 +432,13 @@ def sum_density(
     xi = xyz(pos[i])
     s = float(0.0)
     r_search = p.kernel.support + reach[0]
-    lo = cell_coord(g, xi - wp.vec3(r_search))
-    hi = cell_coord(g, xi + wp.vec3(r_search))
+    lo, hi = query_range(g, xi, r_search)
     for cz in range(lo[2], hi[2] + 1):
         for cy in range(lo[1], hi[1] + 1):
-            j0, j1 = row_range(g, cell_start, xi, r_search, cy, cz)
-            for j in range(j0, j1):
-                s += kernel_w(p.kernel, wp.length(xi - xyz(pos[j])))
+            for seg in range(2):
+                j0, j1 = row_segment(g, cell_start, xi, r_search, cy, cz, seg)
+                for j in range(j0, j1):
+                    s += kernel_w(p.kernel, wp.length(min_image(g, xi - xyz(pos[j]))))
     rho_out[i] = wp.max(p.mass * s, floor)
 
 
@@ -425,7 +514,7 @@ def correct_full_step(
     r = wp.abs(a[3]) * (2.0 - eps) / (2.0 + eps)
     if a[3] > 0.0:
         v_new = v + dt * dvdt_half[i]
-        x_out[i] = x + (0.5 * dt) * (v + v_new)
+        x_out[i] = wrap_position(p, x + (0.5 * dt) * (v + v_new))
         v_out[i] = v_new
     else:
         x_out[i] = x
@@ -477,7 +566,7 @@ def verlet_step(
             v_new = v + dt * acc
         else:
             v_new = v_prev[i] + (2.0 * dt) * acc
-        x_out[i] = x + dt * v + (0.5 * dt * dt) * acc
+        x_out[i] = wrap_position(p, x + dt * v + (0.5 * dt * dt) * acc)
         v_out[i] = v_new
     else:
         x_out[i] = x
@@ -543,16 +632,16 @@ def list_neighbors(
     xi = xyz(pos[i])
     n = int(0)
     width = list_out.shape[1]
-    lo = cell_coord(g, xi - wp.vec3(radius))
-    hi = cell_coord(g, xi + wp.vec3(radius))
+    lo, hi = query_range(g, xi, radius)
     for cz in range(lo[2], hi[2] + 1):
         for cy in range(lo[1], hi[1] + 1):
-            j0, j1 = row_range(g, cell_start, xi, radius, cy, cz)
-            for j in range(j0, j1):
-                if j != i and wp.length(xi - xyz(pos[j])) < radius:
-                    if n < width:
-                        list_out[i, n] = j
-                    n += 1
+            for seg in range(2):
+                j0, j1 = row_segment(g, cell_start, xi, radius, cy, cz, seg)
+                for j in range(j0, j1):
+                    if j != i and wp.length(min_image(g, xi - xyz(pos[j]))) < radius:
+                        if n < width:
+                            list_out[i, n] = j
+                        n += 1
     count_out[i] = n
 
 

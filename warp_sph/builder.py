@@ -37,6 +37,7 @@ class Model:
         b_tait: Tait stiffness rho0 c0^2 / gamma [Pa].
         gravity: Gravity as a 3-vector [m/s^2].
         body_force: Any other constant acceleration, 3-vector [m/s^2].
+        period: Domain length along each periodic axis, 0 along the others (3-vector) [m].
         up_axis: Index of the axis against gravity (last axis when there is no gravity).
         domain_min: Lower corner of the fluid's domain, 3-vector [m] (unused axes unbounded).
         domain_max: Upper corner [m].
@@ -62,6 +63,7 @@ class Model:
     fluid_height: float
     boundary_owner: np.ndarray = None
     body_force: np.ndarray = None
+    period: np.ndarray = None
 
     @property
     def n_boundary(self) -> int:
@@ -276,6 +278,7 @@ def build(scene: Scene) -> Model:
         domain_max=dmax,
         fluid_height=fluid_height,
         body_force=f3,
+        period=np.array([dmax[a] - dmin[a] if "xyz"[a] in scene.periodic else 0.0 for a in range(3)]),
     )
     # Hydrostatic start: a fluid particle's depth below its block's top; a wall particle's depth below the
     # top of the fluid above it (blocks whose horizontal extent, widened by the support, covers it).

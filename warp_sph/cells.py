@@ -28,6 +28,8 @@ class CellList:
         n: Number of particles.
         dimensions: 2 or 3 (in 2D the grid is one cell thick in z).
         device: Warp device.
+        period: Period per axis (3-vector) [m], 0 for a non-periodic axis; a periodic axis's grid starts at
+            ``lower`` and spans one period.
 
     Attributes:
         grid: The :class:`~warp_sph.kernels.wcsph.CellGrid` passed to the kernels.
@@ -38,18 +40,30 @@ class CellList:
         cells_per_support: k.
     """
 
-    def __init__(self, lower, upper, support, n, dimensions, device):
-        lower = np.asarray(lower, dtype=np.float64) - support
-        upper = np.asarray(upper, dtype=np.float64) + support
+    def __init__(self, lower, upper, support, n, dimensions, device, period=None):
+        period = np.zeros(3) if period is None else np.asarray(period, dtype=np.float64)
+        periodic = period > 0.0
+        # A periodic axis spans exactly one period from `lower`; the others get a margin of one support.
+        lower = np.where(periodic, np.asarray(lower, dtype=np.float64), np.asarray(lower, dtype=np.float64) - support)
+        upper = np.where(periodic, lower + period, np.asarray(upper, dtype=np.float64) + support)
         span = upper - lower
         budget = max(_CELLS_PER_PARTICLE * n, 4096)
         for k in (3, 2, 1):
             width = support / k
-            dims = [max(1, math.ceil(span[a] / width)) for a in range(3)]
+            dims = [
+                max(1, math.floor(span[a] / width)) if periodic[a] else max(1, math.ceil(span[a] / width))
+                for a in range(3)
+            ]
             if dimensions == 2:
                 dims[2] = 1
             if math.prod(dims) <= budget:
                 break
+        for a in np.flatnonzero(periodic):
+            if dims[a] < 2 * k + 1:
+                raise ValueError(
+                    f"periodic axis {'xyz'[a]}: the period {period[a]:g} m must be at least "
+                    f"{(2 * k + 1) * width:g} m (2.5 kernel support radii) so a particle meets each image once"
+                )
         n_cells = math.prod(dims)
         if n_cells > max(_MAX_CELLS_PER_PARTICLE * n, 1 << 20):
             raise ValueError(
@@ -62,11 +76,15 @@ class CellList:
         self.cells_per_support = k
         g = kw.CellGrid()
         origin = lower.copy()
+        widths = np.where(periodic, span / np.maximum(dims, 1), width)
         if dimensions == 2:
             origin[2] = -0.5 * width
+            widths[2] = width
         g.origin = wp.vec3(*origin.tolist())
-        g.width = float(width)
-        g.inv_width = float(1.0 / width)
+        g.width = wp.vec3(*widths.tolist())
+        g.inv_width = wp.vec3(*(1.0 / widths).tolist())
+        g.period = wp.vec3(*np.where(periodic, period, 0.0).tolist())
+        g.periodic = int(periodic.any())
         g.nx, g.ny, g.nz = (int(d) for d in dims)
         self.grid = g
         self._keys = wp.zeros(2 * n, dtype=int, device=device)

@@ -247,9 +247,14 @@ def _check_geometry(scene: Scene, source: str):
                 fail(f"{path}.max", f"must be greater than {path}.min in every component, got min {lo} max {hi}")
 
     ordered(scene.domain.min, scene.domain.max, "domain")
+    for axis in scene.periodic:
+        if "xyz".index(axis) >= d:
+            fail("periodic", f"axis {axis!r} does not exist in {d}D (valid: {', '.join('xyz'[:d])})")
     boxes = []
     for i, b in enumerate(scene.boundaries):
         ordered(b.min, b.max, f"boundaries[{i}]")
+        if b.type == "tank" and scene.periodic:
+            fail(f"boundaries[{i}].type", "a tank closes every axis; with periodic axes make the walls from boxes")
         if b.type == "box":
             boxes.append((i, b))
     eps = 1e-9 * dp

@@ -71,9 +71,17 @@ SCENE = Key(
                 "max": Key("vector", "upper corner", unit="m"),
             },
         ),
+        "periodic": Key(
+            "choices",
+            "axes along which the domain repeats (its min/max are one period)",
+            default=[],
+            choices=("x", "y", "z"),
+        ),
         "gravity": Key("vector", "gravitational acceleration", default=None, unit="m/s^2"),
         "body_force": Key(
-            "vector", "another constant acceleration on the fluid, e.g. a pressure gradient / rho", default=None,
+            "vector",
+            "another constant acceleration on the fluid, e.g. a pressure gradient / rho",
+            default=None,
             unit="m/s^2",
         ),
         "material": Key(
@@ -159,7 +167,11 @@ SCENE = Key(
                         "type": Key("choice", "the field", choices=("taylor_green",)),
                         "amplitude": Key("float", "velocity amplitude U", default=1.0, unit="m/s", low=0.0),
                         "wavelength": Key(
-                            "float", "period L of the field along each axis", default=1.0, unit="m", low=0.0,
+                            "float",
+                            "period L of the field along each axis",
+                            default=1.0,
+                            unit="m",
+                            low=0.0,
                             low_open=True,
                         ),
                     },

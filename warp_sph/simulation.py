@@ -7,7 +7,7 @@ import numpy as np
 import warp as wp
 
 from warp_sph.builder import build
-from warp_sph.scene import Scene, load_scene
+from warp_sph.scene import Scene, SceneError, load_scene
 from warp_sph.solver import Solver
 
 # Steps between two blow-up checks; frames are always checked before they are written.
@@ -42,7 +42,10 @@ class Simulation:
         self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
         self.device = wp.get_device(device or default_device())
         self.model = build(self.scene)
-        self.solver = Solver(self.model, self.scene.solver, self.scene.material.viscosity, self.device)
+        try:
+            self.solver = Solver(self.model, self.scene.solver, self.scene.material.viscosity, self.device)
+        except ValueError as err:  # the cell grid refuses a domain it cannot cover within bounded memory
+            raise SceneError("domain", str(err), self.scene.source) from None
         # One state, advanced in place: the solver's sorted scratch holds the previous values.
         self.state = self.solver.new_state()
         self.state.upload(self.model.positions, self.model.velocities, self.model.densities)

@@ -43,6 +43,7 @@ def make_params(model: Model, solver_cfg, viscosity: float) -> kw.SphParams:
     p.body_force = wp.vec3(*(model.body_force if model.body_force is not None else np.zeros(3)).tolist())
     p.domain_min = wp.vec3(*model.domain_min.tolist())
     p.domain_max = wp.vec3(*model.domain_max.tolist())
+    p.period = wp.vec3(*(model.period if model.period is not None else np.zeros(3)).tolist())
     return p
 
 
@@ -102,7 +103,9 @@ class Solver:
         upper = np.zeros(3)
         lower[:d] = np.minimum(model.positions[:, :d].min(axis=0), model.domain_min[:d])
         upper[:d] = np.maximum(model.positions[:, :d].max(axis=0), model.domain_max[:d])
-        self.cells = CellList(lower, upper, model.support, n, d, self.device)
+        period = model.period if model.period is not None else np.zeros(3)
+        lower = np.where(period > 0, model.domain_min, lower)
+        self.cells = CellList(lower, upper, model.support, n, d, self.device, period=period)
         self._sorted = Records(n, self.device, previous=self.verlet)
         self._mid = None if self.verlet else Records(n, self.device, ids=False)
         self._dvdt = wp.zeros(n, dtype=wp.vec3, device=self.device)
