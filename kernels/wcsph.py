@@ -122,6 +122,7 @@ class CellGrid:
         inv_width: 1 / cell width per axis [1/m].
         period: Length of each periodic axis [m]; 0 for the others.
         periodic: 1 if any axis is periodic.
+        segments: Index ranges per row of cells: 2 if x is periodic (a row may wrap around), else 1.
         nx: Cells along x.
         ny: Cells along y.
         nz: Cells along z (1 in 2D).
@@ -132,6 +133,7 @@ class CellGrid:
     inv_width: wp.vec3
     period: wp.vec3
     periodic: int
+    segments: int
     nx: int
     ny: int
     nz: int
@@ -161,26 +163,22 @@ def cell_coord(g: CellGrid, x: wp.vec3):
 
 
 @wp.func
+def axis_range(origin: float, inv_width: float, n: int, period: float, x: float, r: float):
+    """First and last cell layer within x +- r along one axis: unwrapped (at most one period wide) on a
+    periodic axis, clamped on the others."""
+    c0 = int(wp.floor((x - r - origin) * inv_width))
+    c1 = int(wp.floor((x + r - origin) * inv_width))
+    if period > 0.0:
+        return c0, wp.min(c1, c0 + n - 1)
+    return wp.clamp(c0, 0, n - 1), wp.clamp(c1, 0, n - 1)
+
+
+@wp.func
 def query_range(g: CellGrid, xi: wp.vec3, r: float):
-    """Cell layers (lo, hi) to search around xi; periodic axes unwrapped, at most one period wide."""
-    lo = wp.vec3i(0)
-    hi = wp.vec3i(0)
-    for a in range(3):
-        n = g.nx
-        if a == 1:
-            n = g.ny
-        if a == 2:
-            n = g.nz
-        c0 = raw_cell(g, a, xi[a] - r)
-        c1 = raw_cell(g, a, xi[a] + r)
-        if g.period[a] > 0.0:
-            c1 = wp.min(c1, c0 + n - 1)
-        else:
-            c0 = wp.clamp(c0, 0, n - 1)
-            c1 = wp.clamp(c1, 0, n - 1)
-        lo[a] = c0
-        hi[a] = c1
-    return lo, hi
+    """Cell layers (lo, hi) to search around xi."""
+    y0, y1 = axis_range(g.origin[1], g.inv_width[1], g.ny, g.period[1], xi[1], r)
+    z0, z1 = axis_range(g.origin[2], g.inv_width[2], g.nz, g.period[2], xi[2], r)
+    return wp.vec3i(0, y0, z0), wp.vec3i(0, y1, z1)
 
 
 @wp.func
@@ -196,12 +194,12 @@ def min_image(g: CellGrid, r: wp.vec3):
 
 
 @wp.func
-def slab_distance(g: CellGrid, a: int, c: int, n: int, x: float):
-    """Distance from x to cell layer c along axis a (0 inside). On a non-periodic axis the first and last
-    layers reach to infinity, since particles beyond the grid are clamped into them."""
-    lo = g.origin[a] + float(c) * g.width[a]
-    hi = lo + g.width[a]
-    if g.period[a] == 0.0:
+def slab_distance(origin: float, width: float, period: float, c: int, n: int, x: float):
+    """Distance from x to cell layer c of n along one axis (0 inside). On a non-periodic axis the first and
+    last layers reach to infinity, since particles beyond the grid are clamped into them."""
+    lo = origin + float(c) * width
+    hi = lo + width
+    if period == 0.0:
         if c == 0:
             lo = -1.0e30
         if c == n - 1:
@@ -217,14 +215,14 @@ def row_segment(g: CellGrid, cell_start: wp.array[int], xi: wp.vec3, radius: flo
     edge of the sphere give short ranges and rows beyond it none. Along a periodic x the run of cells may
     wrap around, giving a second segment; otherwise segment 1 is empty.
     """
-    dy = slab_distance(g, 1, cy, g.ny, xi[1])
-    dz = slab_distance(g, 2, cz, g.nz, xi[2])
+    dy = slab_distance(g.origin[1], g.width[1], g.period[1], cy, g.ny, xi[1])
+    dz = slab_distance(g.origin[2], g.width[2], g.period[2], cz, g.nz, xi[2])
     rem = radius * radius - dy * dy - dz * dz
     if rem < 0.0:
         return 0, 0
     ext = wp.sqrt(rem)
-    x0 = raw_cell(g, 0, xi[0] - ext)
-    x1 = raw_cell(g, 0, xi[0] + ext)
+    x0 = int(wp.floor((xi[0] - ext - g.origin[0]) * g.inv_width[0]))
+    x1 = int(wp.floor((xi[0] + ext - g.origin[0]) * g.inv_width[0]))
     nx = g.nx
     if g.period[0] > 0.0:
         x1 = wp.min(x1, x0 + nx - 1)
@@ -360,7 +358,7 @@ def compute_rates(
     lo, hi = query_range(g, xi, r_search)
     for cz in range(lo[2], hi[2] + 1):
         for cy in range(lo[1], hi[1] + 1):
-            for seg in range(2):
+            for seg in range(g.segments):
                 j0, j1 = row_segment(g, cell_start, xi, r_search, cy, cz, seg)
                 for j in range(j0, j1):
                     aj = pos[j]
@@ -435,7 +433,7 @@ def sum_density(
     lo, hi = query_range(g, xi, r_search)
     for cz in range(lo[2], hi[2] + 1):
         for cy in range(lo[1], hi[1] + 1):
-            for seg in range(2):
+            for seg in range(g.segments):
                 j0, j1 = row_segment(g, cell_start, xi, r_search, cy, cz, seg)
                 for j in range(j0, j1):
                     s += kernel_w(p.kernel, wp.length(min_image(g, xi - xyz(pos[j]))))
@@ -635,7 +633,7 @@ def list_neighbors(
     lo, hi = query_range(g, xi, radius)
     for cz in range(lo[2], hi[2] + 1):
         for cy in range(lo[1], hi[1] + 1):
-            for seg in range(2):
+            for seg in range(g.segments):
                 j0, j1 = row_segment(g, cell_start, xi, radius, cy, cz, seg)
                 for j in range(j0, j1):
                     if j != i and wp.length(min_image(g, xi - xyz(pos[j]))) < radius:

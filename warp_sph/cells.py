@@ -85,6 +85,7 @@ class CellList:
         g.inv_width = wp.vec3(*(1.0 / widths).tolist())
         g.period = wp.vec3(*np.where(periodic, period, 0.0).tolist())
         g.periodic = int(periodic.any())
+        g.segments = 2 if periodic[0] else 1
         g.nx, g.ny, g.nz = (int(d) for d in dims)
         self.grid = g
         self._keys = wp.zeros(2 * n, dtype=int, device=device)
