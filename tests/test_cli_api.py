@@ -174,6 +174,11 @@ BAD = [
     (("boundaries.0.layers", 0), "boundaries[0].layers", ">= 1"),
     (("boundaries.1.max", [0.155, 0.02]), "boundaries[1]", "thinner than one particle spacing"),
     (("boundaries.0.min", [0.01, 0.0]), "fluid_blocks[0]", "inside a wall"),
+    (("periodic", ["z"]), "periodic", "does not exist in 2D"),
+    (("periodic", ["x"]), "boundaries[0].type", "make the walls from boxes"),
+    (("periodic", ["w"]), "periodic", "unknown name 'w'"),
+    (("body_force", [1.0]), "body_force", "must have 2 components"),
+    (("fluid_blocks.0.velocity_field", {"type": "vortex"}), "fluid_blocks[0].velocity_field.type", "taylor_green"),
 ]
 
 

@@ -125,3 +125,39 @@ def test_summation_density_of_lattice_is_rho0(name, dim, device):
     tol = 1.2e-2 if name.startswith("wendland") else 5e-3
     assert abs(rho.numpy()[centre] / 1000.0 - 1.0) < tol
     assert kernel_params(name, dim, h).support == pytest.approx(params.kernel.support)
+
+
+@pytest.mark.parametrize("dim,axes", [(2, "x"), (2, "xy"), (3, "xz")])
+def test_periodic_neighbours_equal_brute_force_nearest_image(dim, axes, device):
+    """Along periodic axes the cell list must find the pairs closer than the radius through the domain's
+    faces, by the nearest image: |r - L round(r / L)| per periodic axis (brute force)."""
+    rng = np.random.default_rng(7)
+    n = 1200
+    length = np.array([0.5, 0.4, 0.45])
+    pts = np.zeros((n, 3), np.float32)
+    pts[:, :dim] = rng.uniform(0.0, 1.0, size=(n, dim)) * length[:dim]
+    radius = 0.06
+    period = np.array([length[a] if "xyz"[a] in axes else 0.0 for a in range(3)])
+    lower, upper = np.zeros(3), np.zeros(3)
+    upper[:dim] = length[:dim]
+    cl = CellList(lower, upper, radius, n, dim, device, period=period)
+    cl.build(wp.array(pts, dtype=wp.vec3, device=device))
+    perm = cl.perm.numpy()
+    xs = wp.array(np.concatenate([pts[perm], np.ones((n, 1), np.float32)], axis=1), dtype=wp.vec4, device=device)
+    count = wp.zeros(n, dtype=int, device=device)
+    lists = wp.full((n, 128), -1, dtype=int, device=device)
+    wp.launch(kw.list_neighbors, n, inputs=[cl.grid, cl.cell_start, xs, radius], outputs=[count, lists], device=device)
+    d = pts[:, None, :] - pts[None, :, :]
+    for a in range(3):
+        if period[a] > 0:
+            d[..., a] -= period[a] * np.round(d[..., a] / period[a])
+    expected = (np.linalg.norm(d, axis=2) < radius) & ~np.eye(n, dtype=bool)
+    got_count, got = count.numpy(), lists.numpy()
+    assert np.array_equal(got_count, expected[perm].sum(axis=1))
+    for s_ in range(n):
+        assert set(perm[got[s_, : got_count[s_]]].tolist()) == set(np.flatnonzero(expected[perm[s_]]).tolist())
+
+
+def test_too_short_period_is_refused():
+    with pytest.raises(ValueError, match="periodic axis x"):
+        CellList(np.zeros(3), np.array([0.1, 1.0, 0.0]), 0.06, 100, 2, "cpu", period=np.array([0.1, 0.0, 0.0]))

@@ -125,3 +125,72 @@ def test_cpu_and_gpu_agree(integrator):
     dv = np.abs(out["cpu"]["velocity"] - out["cuda:0"]["velocity"]).max()
     print(f"{integrator}: max |dx| = {dx:.3g} m, max |dv| = {dv:.3g} m/s")
     assert dx < 1e-3 * 0.01 and dv < 1e-3 * np.sqrt(G * 0.1)
+
+
+def _poiseuille_series(y, t, force, nu, length, terms=50):
+    """Morris, Fox & Zhu (1997): start-up of plane Poiseuille flow, v_x(y, t)."""
+    v = force / (2 * nu) * y * (length - y)
+    for n in range(terms):
+        k = 2 * n + 1
+        v -= (
+            4
+            * force
+            * length**2
+            / (nu * np.pi**3 * k**3)
+            * np.sin(np.pi * y * k / length)
+            * np.exp(-(k**2) * np.pi**2 * nu * t / length**2)
+        )
+    return v
+
+
+def test_poiseuille_flow_against_series_solution(device):
+    """scenes/poiseuille_2d.yaml at dp = L/20: periodic in x, body force F, laminar viscosity, plates of
+    dynamic boundary particles centred on the walls. Reference: the series solution above.
+
+    Measured at this resolution: profile L2 error 1.0 % of v0 at t = 0.1 s, 2.1 % at 0.2 s, 3.7 % at steady
+    state (t = 1 s; v_max = 1.047 v0: dynamic boundary particles place the no-slip plane about 0.2 dp
+    beyond their first layer). Bounds: 2 %, 3.5 %, 5 %. Particles must stay in the periodic domain.
+    """
+    scene = load_scene(DATA.parent.parent / "scenes" / "poiseuille_2d.yaml")
+    length, force, nu = 1e-3, 2e-4, 1e-6
+    v0 = force * length**2 / (8 * nu)
+    sim = Simulation(scene, device=device)
+    for t, bound in ((0.1, 0.02), (0.2, 0.035), (1.0, 0.05)):
+        sim.advance_to(t)
+        f = sim.fluid()
+        y, vx = f["position"][:, 1], f["velocity"][:, 0]
+        err = np.sqrt(np.mean((vx - _poiseuille_series(y, t, force, nu, length)) ** 2)) / v0
+        print(f"t = {t}: L2 error {err:.4f} v0, v_max {vx.max() / v0:.4f} v0")
+        assert err < bound
+        x = f["position"][:, 0]
+        assert x.min() >= 0.0 and x.max() < 5e-4 and len(x) == sim.n_fluid
+
+
+def test_taylor_green_initial_field():
+    """The taylor_green velocity field: u = -U cos(kx) sin(ky), v = U sin(kx) cos(ky), and its pressure
+    p = -rho0 U^2/4 (cos 2kx + cos 2ky) in the initial density, k = 2 pi / L."""
+    scene = load_scene(
+        {
+            "dimensions": 2,
+            "particle_spacing": 0.05,
+            "periodic": ["x", "y"],
+            "domain": {"min": [0.0, 0.0], "max": [1.0, 1.0]},
+            "solver": {"sound_speed": 20.0},
+            "fluid_blocks": [
+                {
+                    "min": [0.0, 0.0],
+                    "max": [1.0, 1.0],
+                    "velocity_field": {"type": "taylor_green", "amplitude": 2.0, "wavelength": 1.0},
+                }
+            ],
+            "time": {"end": 0.1},
+        }
+    )
+    sim = Simulation(scene, device="cpu")
+    f = sim.fluid()
+    x, y = f["position"][:, 0].astype(float), f["position"][:, 1].astype(float)
+    k = 2 * np.pi
+    np.testing.assert_allclose(f["velocity"][:, 0], -2.0 * np.cos(k * x) * np.sin(k * y), atol=1e-5)
+    np.testing.assert_allclose(f["velocity"][:, 1], 2.0 * np.sin(k * x) * np.cos(k * y), atol=1e-5)
+    p = -1000.0 * 4.0 / 4 * (np.cos(2 * k * x) + np.cos(2 * k * y))
+    np.testing.assert_allclose(f["pressure"], p, atol=0.5)
