@@ -249,6 +249,29 @@ def row_segment(g: CellGrid, cell_start: wp.array[int], xi: wp.vec3, radius: flo
     return cell_start[row + x0], cell_start[row + x1 + 1]
 
 
+@wp.func
+def query_range_closed(g: CellGrid, xi: wp.vec3, r: float):
+    """:func:`query_range` for a grid without periodic axes (the hot path of most scenes)."""
+    c0 = cell_coord(g, xi - wp.vec3(r))
+    c1 = cell_coord(g, xi + wp.vec3(r))
+    return c0, c1
+
+
+@wp.func
+def row_range_closed(g: CellGrid, cell_start: wp.array[int], xi: wp.vec3, radius: float, cy: int, cz: int):
+    """:func:`row_segment` for a grid without periodic axes: one range per row, no wrap-around."""
+    dy = slab_distance(g.origin[1], g.width[1], 0.0, cy, g.ny, xi[1])
+    dz = slab_distance(g.origin[2], g.width[2], 0.0, cz, g.nz, xi[2])
+    rem = radius * radius - dy * dy - dz * dz
+    if rem < 0.0:
+        return 0, 0
+    ext = wp.sqrt(rem)
+    x0 = wp.clamp(int(wp.floor((xi[0] - ext - g.origin[0]) * g.inv_width[0])), 0, g.nx - 1)
+    x1 = wp.clamp(int(wp.floor((xi[0] + ext - g.origin[0]) * g.inv_width[0])), 0, g.nx - 1)
+    row = (cz * g.ny + cy) * g.nx
+    return cell_start[row + x0], cell_start[row + x1 + 1]
+
+
 @wp.kernel
 def bin_particles(
     g: CellGrid,
@@ -320,94 +343,113 @@ def xyz(a: wp.vec4):
     return wp.vec3(a[0], a[1], a[2])
 
 
-@wp.kernel
-def compute_rates(
-    g: CellGrid,
-    cell_start: wp.array[int],
-    reach: wp.array[float],
-    p: SphParams,
-    pos: wp.array[wp.vec4],
-    vel: wp.array[wp.vec4],
-    dvdt_out: wp.array[wp.vec3],
-    drhodt_out: wp.array[float],
-    dt_out: wp.array[float],
-):
-    """One fused pass over neighbours: density rate, acceleration and the particle's stable time step.
+def _make_compute_rates(periodic: bool):
+    """The fused rates kernel, specialised at compile time for grids with or without periodic axes."""
 
-    Particles must be binned in ``cell_start`` (by positions at most ``reach[0]`` away from ``pos``) and
-    packed by :func:`pack_records`. ``dt_out[0]`` must hold a large value before the launch; it receives
-    min_i of the stable step without the CFL factor (fluid particles only).
-    """
-    i = wp.tid()
-    ai = pos[i]
-    bi = vel[i]
-    xi = xyz(ai)
-    vi = xyz(bi)
-    fluid_i = ai[3] > 0.0
-    rhoi = wp.abs(ai[3])
-    pi_r2 = bi[3]
-    ci = sound_speed(p, rhoi)
-    support2 = p.kernel.support * p.kernel.support
-    diffusion_scale = 2.0 * p.delta * p.h * p.c0
-    hydrostatic_scale = p.rho0 / (p.c0 * p.c0)
+    def compute_rates(
+        g: CellGrid,
+        cell_start: wp.array[int],
+        reach: wp.array[float],
+        p: SphParams,
+        pos: wp.array[wp.vec4],
+        vel: wp.array[wp.vec4],
+        dvdt_out: wp.array[wp.vec3],
+        drhodt_out: wp.array[float],
+        dt_out: wp.array[float],
+    ):
+        """One fused pass over neighbours: density rate, acceleration and the particle's stable time step.
 
-    acc = wp.vec3(0.0)
-    drho = float(0.0)
-    mu_max = float(0.0)
-    r_search = p.kernel.support + reach[0]
-    lo, hi = query_range(g, xi, r_search)
-    for cz in range(lo[2], hi[2] + 1):
-        for cy in range(lo[1], hi[1] + 1):
-            for seg in range(g.segments):
-                j0, j1 = row_segment(g, cell_start, xi, r_search, cy, cz, seg)
-                for j in range(j0, j1):
-                    aj = pos[j]
-                    rij = min_image(g, xi - xyz(aj))
-                    r2 = wp.dot(rij, rij)
-                    if r2 >= support2 or r2 == 0.0:
-                        continue
-                    fluid_j = aj[3] > 0.0
-                    # Boundary particles interact with fluid only.
-                    if not (fluid_i or fluid_j):
-                        continue
-                    bj = vel[j]
-                    rhoj = wp.abs(aj[3])
-                    r = wp.sqrt(r2)
-                    dw = kernel_dwdr(p.kernel, r)
-                    grad = rij * (dw / r)
-                    vij = vi - xyz(bj)
-                    drho += p.mass * wp.dot(vij, grad)
-                    if fluid_i:
-                        vol_j = p.mass / rhoj
-                        if p.diffusion != DIFFUSION_NONE and fluid_j:
-                            drho_ji = rhoj - rhoi
-                            if p.diffusion == DIFFUSION_FOURTAKAS:
-                                # rho0 ((1 + rho0 g.(x_j - x_i) / B)^(1/7) - 1) to first order: the argument's
-                                # excess is 7 g dz / c0^2 < 1e-2 over a kernel support, so the error is < 1e-5
-                                # of the term, and no pow per pair.
-                                drho_ji -= hydrostatic_scale * wp.dot(p.gravity, -rij)
-                            drho += diffusion_scale * drho_ji * (-r * dw) / (r2 + p.eta2) * vol_j
-                        vr = wp.dot(vij, rij)
-                        mu = p.h * vr / (r2 + p.eta2)
-                        mu_max = wp.max(mu_max, wp.abs(mu))
-                        pij = pi_r2 + bj[3]
-                        if p.viscosity == VISCOSITY_ARTIFICIAL and vr < 0.0:
-                            c_ij = 0.5 * (ci + sound_speed(p, rhoj))
-                            pij -= p.alpha * c_ij * mu / (0.5 * (rhoi + rhoj))
-                        acc -= (p.mass * pij) * grad
-                        if p.viscosity == VISCOSITY_LAMINAR:
-                            acc += (p.mass * p.nu * (rhoi + rhoj) / (rhoi * rhoj) * r * dw / (r2 + p.eta2)) * vij
+        Particles must be binned in ``cell_start`` (by positions at most ``reach[0]`` away from ``pos``) and
+        packed by :func:`pack_records`. ``dt_out[0]`` must hold a large value before the launch; it receives
+        min_i of the stable step without the CFL factor (fluid particles only).
+        """
+        i = wp.tid()
+        ai = pos[i]
+        bi = vel[i]
+        xi = xyz(ai)
+        vi = xyz(bi)
+        fluid_i = ai[3] > 0.0
+        rhoi = wp.abs(ai[3])
+        pi_r2 = bi[3]
+        ci = sound_speed(p, rhoi)
+        support2 = p.kernel.support * p.kernel.support
+        diffusion_scale = 2.0 * p.delta * p.h * p.c0
+        hydrostatic_scale = p.rho0 / (p.c0 * p.c0)
 
-    if fluid_i:
-        acc += p.gravity + p.body_force
-        dt_force = wp.sqrt(p.h / wp.max(wp.length(acc), 1.0e-20))
-        dt_cv = p.h / (ci + mu_max)
-        dt_i = wp.min(dt_force, dt_cv)
-        # Reading first keeps contention on the single counter low: most threads skip the atomic.
-        if dt_i < dt_out[0]:
-            wp.atomic_min(dt_out, 0, dt_i)
-    dvdt_out[i] = acc
-    drhodt_out[i] = drho
+        acc = wp.vec3(0.0)
+        drho = float(0.0)
+        mu_max = float(0.0)
+        r_search = p.kernel.support + reach[0]
+        # Compiled twice (see below): the periodic variant wraps cells and takes nearest images; the other
+        # keeps the plain clamped loop, which is about 10 % faster on the GPU.
+        if wp.static(periodic):
+            lo, hi = query_range(g, xi, r_search)
+        else:
+            lo, hi = query_range_closed(g, xi, r_search)
+        for cz in range(lo[2], hi[2] + 1):
+            for cy in range(lo[1], hi[1] + 1):
+                for seg in range(wp.static(2 if periodic else 1)):
+                    if wp.static(periodic):
+                        j0, j1 = row_segment(g, cell_start, xi, r_search, cy, cz, seg)
+                    else:
+                        j0, j1 = row_range_closed(g, cell_start, xi, r_search, cy, cz)
+                    for j in range(j0, j1):
+                        aj = pos[j]
+                        rij = xi - xyz(aj)
+                        if wp.static(periodic):
+                            rij = min_image(g, rij)
+                        r2 = wp.dot(rij, rij)
+                        if r2 >= support2 or r2 == 0.0:
+                            continue
+                        fluid_j = aj[3] > 0.0
+                        # Boundary particles interact with fluid only.
+                        if not (fluid_i or fluid_j):
+                            continue
+                        bj = vel[j]
+                        rhoj = wp.abs(aj[3])
+                        r = wp.sqrt(r2)
+                        dw = kernel_dwdr(p.kernel, r)
+                        grad = rij * (dw / r)
+                        vij = vi - xyz(bj)
+                        drho += p.mass * wp.dot(vij, grad)
+                        if fluid_i:
+                            vol_j = p.mass / rhoj
+                            if p.diffusion != DIFFUSION_NONE and fluid_j:
+                                drho_ji = rhoj - rhoi
+                                if p.diffusion == DIFFUSION_FOURTAKAS:
+                                    # rho0 ((1 + rho0 g.(x_j - x_i) / B)^(1/7) - 1) to first order: the argument's
+                                    # excess is 7 g dz / c0^2 < 1e-2 over a kernel support, so the error is < 1e-5
+                                    # of the term, and no pow per pair.
+                                    drho_ji -= hydrostatic_scale * wp.dot(p.gravity, -rij)
+                                drho += diffusion_scale * drho_ji * (-r * dw) / (r2 + p.eta2) * vol_j
+                            vr = wp.dot(vij, rij)
+                            mu = p.h * vr / (r2 + p.eta2)
+                            mu_max = wp.max(mu_max, wp.abs(mu))
+                            pij = pi_r2 + bj[3]
+                            if p.viscosity == VISCOSITY_ARTIFICIAL and vr < 0.0:
+                                c_ij = 0.5 * (ci + sound_speed(p, rhoj))
+                                pij -= p.alpha * c_ij * mu / (0.5 * (rhoi + rhoj))
+                            acc -= (p.mass * pij) * grad
+                            if p.viscosity == VISCOSITY_LAMINAR:
+                                acc += (p.mass * p.nu * (rhoi + rhoj) / (rhoi * rhoj) * r * dw / (r2 + p.eta2)) * vij
+
+        if fluid_i:
+            acc += p.gravity + p.body_force
+            dt_force = wp.sqrt(p.h / wp.max(wp.length(acc), 1.0e-20))
+            dt_cv = p.h / (ci + mu_max)
+            dt_i = wp.min(dt_force, dt_cv)
+            # Reading first keeps contention on the single counter low: most threads skip the atomic.
+            if dt_i < dt_out[0]:
+                wp.atomic_min(dt_out, 0, dt_i)
+        dvdt_out[i] = acc
+        drhodt_out[i] = drho
+
+    compute_rates.__name__ = compute_rates.__qualname__ = "compute_rates_periodic" if periodic else "compute_rates"
+    return wp.kernel(compute_rates)
+
+
+compute_rates = _make_compute_rates(False)
+compute_rates_periodic = _make_compute_rates(True)
 
 
 @wp.kernel

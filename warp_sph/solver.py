@@ -163,7 +163,7 @@ class Solver:
         if self.summation:
             self._density(rec)
         wp.launch(
-            kw.compute_rates,
+            kw.compute_rates_periodic if self.cells.grid.periodic else kw.compute_rates,
             self.n,
             inputs=[self.cells.grid, self.cells.cell_start, self._reach, self.params, rec.pos, rec.vel],
             outputs=[self._dvdt, self._drhodt, self._dt_bound],
