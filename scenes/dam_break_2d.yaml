@@ -21,3 +21,9 @@ boundaries:
   - {type: tank, min: [0.0, 0.0], max: [0.40005, 0.3], open_top: true}
 time: {end: 0.4}                  # [s]; T = t sqrt(2 g / a) = 7.4
 output: {directory: out/dam_break_2d, fps: 50, formats: [vtk, usd]}
+# The surge front (Martin & Moyce's z) and the residual column height at the back wall (their h).
+probes:
+  - {type: front, axis: x}
+  - {type: height, position: [0.003, 0.0], name: height_back_wall}   # 2 dp from the wall: the fluid's volume
+    # fraction, 1 inside, falls to 1/2 at the wall itself
+  - {type: kinetic_energy}

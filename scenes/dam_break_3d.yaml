@@ -22,3 +22,12 @@ boundaries:
   - {type: box, min: [0.6635, 0.2985, 0.0], max: [0.8245, 0.7015, 0.161]}
 time: {end: 1.5}
 output: {directory: out/dam_break_3d, fps: 20, formats: [vtk, usd]}
+# SPHERIC Test 2's gauges (Kleefsman et al. 2005): water heights H1-H4 on the tank's centre line and the
+# pressure sensors P1 (z = 0.021 m) and P3 (z = 0.101 m) on the box's face towards the water.
+probes:
+  - {type: height, position: [0.496, 0.5, 0.0], name: H1}
+  - {type: height, position: [0.992, 0.5, 0.0], name: H2}
+  - {type: height, position: [1.488, 0.5, 0.0], name: H3}
+  - {type: height, position: [2.638, 0.5, 0.0], name: H4}
+  - {type: pressure, point: [0.8245, 0.5, 0.021], name: P1}
+  - {type: pressure, point: [0.8245, 0.5, 0.101], name: P3}

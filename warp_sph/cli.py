@@ -172,6 +172,11 @@ def run(scene, args) -> int:
         print(f"error: cannot write to output directory {out_dir}: {err}", file=sys.stderr)
         return 2
     progress = Progress(sim, end, n_frames, args.quiet)
+    probes = None
+    if scene.probes:
+        from warp_sph.probes import ProbeWriter
+
+        probes = ProbeWriter(sim, out_dir, resume=bool(args.resume))
 
     def on_frame(s, k):
         writer.write_frame(s, k)
@@ -181,7 +186,7 @@ def run(scene, args) -> int:
 
     status, reason = 0, "finished"
     try:
-        sim.run(end, on_frame=on_frame)
+        sim.run(end, on_frame=on_frame, on_sample=probes)
     except SimulationError as err:
         print(f"error: {err}", file=sys.stderr)
         status, reason = 1, "failed"
@@ -193,6 +198,8 @@ def run(scene, args) -> int:
         status, reason = 130, "interrupted"
     summary = dict(sim.summary(), status=reason)
     writer.close(summary)
+    if probes is not None:
+        probes.close()
     rate = sim.steps * (sim.n_fluid + sim.n_boundary) / sim.wall_time if sim.wall_time > 0 else 0.0
     print(
         f"{scene.name} {reason}: {sim.time:.6g} s simulated in {sim.steps} steps and {sim.wall_time:.1f} s of wall "

@@ -205,6 +205,30 @@ SCENE = Key(
                 ),
             },
         ),
+        "probes": Key(
+            "variants",
+            "measurements written to probes.csv during the run (time in the first column)",
+            default=[],
+            variants={
+                "front": {
+                    "axis": Key(
+                        "choice", "axis along which the largest fluid coordinate is taken", choices=("x", "y", "z")
+                    ),
+                    "name": Key("str", "column name (default: front_AXIS)", default=""),
+                },
+                "pressure": {
+                    "point": Key("vector", "where: pressure interpolated from fluid particles (Shepard)", unit="m"),
+                    "name": Key("str", "column name (default: pressure_K)", default=""),
+                },
+                "height": {
+                    "position": Key("vector", "where: the up coordinate is ignored", unit="m"),
+                    "name": Key("str", "column name (default: height_K)", default=""),
+                },
+                "kinetic_energy": {"name": Key("str", "column name", default="")},
+                "mass": {"name": Key("str", "column name", default="")},
+                "max_velocity": {"name": Key("str", "column name", default="")},
+            },
+        ),
         "output": Key(
             "section",
             "what is written",
@@ -215,6 +239,15 @@ SCENE = Key(
                     "float", "frames written per simulated second", default=50.0, unit="1/s", low=0.0, low_open=True
                 ),
                 "formats": Key("choices", "exporters to run", default=["vtk", "usd"], choices=FORMATS, min_items=0),
+                "probe_fps": Key(
+                    "float",
+                    "probe samples per simulated second (auto: 10 per frame)",
+                    default="auto",
+                    unit="1/s",
+                    low=0.0,
+                    low_open=True,
+                    auto=True,
+                ),
             },
         ),
     },

@@ -119,23 +119,38 @@ class Simulation:
         self.time = max(self.time, t)
         self.wall_time += _time.perf_counter() - start
 
-    def run(self, end_time=None, on_frame=None, fps=None):
-        """Runs to ``end_time`` [s] (default: the scene's), calling ``on_frame(sim, index)`` at each frame.
+    def run(self, end_time=None, on_frame=None, fps=None, on_sample=None, sample_fps=None):
+        """Runs to ``end_time`` [s] (default: the scene's), calling ``on_frame(sim, index)`` at each frame and
+        ``on_sample(sim)`` at each probe sample.
 
-        Frames fall at ``index / fps`` (default fps: the scene's ``output.fps``), frame 0 being the start.
+        Frames fall at ``index / fps`` (default fps: the scene's ``output.fps``), frame 0 being the start;
+        samples at ``k / sample_fps`` (default: the scene's ``output.probe_fps``, auto = 10 per frame).
         """
         end = self.scene.time.end if end_time is None else float(end_time)
         fps = self.scene.output.fps if fps is None else float(fps)
-        n_frames = int(math.floor(end * fps + 1e-9))
-        first = int(math.floor(self.time * fps + 1e-9))
-        if on_frame is not None and first == 0 and self.steps == 0:
+        if sample_fps is None:
+            sample_fps = self.scene.output.probe_fps
+            sample_fps = 10.0 * fps if sample_fps == "auto" else float(sample_fps)
+        streams = [(fps, on_frame, True)] + ([(sample_fps, on_sample, False)] if on_sample is not None else [])
+        # Next event index of each stream: frames at k / fps, samples at k / sample_fps.
+        nxt = [int(math.floor(self.time * r + 1e-9)) + 1 for r, _, _ in streams]
+        if self.steps == 0 and self.time == 0.0:
             self.check()
-            on_frame(self, 0)
-        for k in range(max(first, 0) + 1, n_frames + 1):
-            self.advance_to(k / fps)
+            for _, callback, is_frame in streams:
+                if callback is not None:
+                    callback(self, 0) if is_frame else callback(self)
+        while True:
+            times = [k / r for k, (r, _, _) in zip(nxt, streams, strict=True)]
+            t = min(times)
+            if t > end * (1.0 + 1e-12):
+                break
+            self.advance_to(t)
             self.check()
-            if on_frame is not None:
-                on_frame(self, k)
+            for s, (r, callback, is_frame) in enumerate(streams):
+                if abs(times[s] - t) <= 1e-12 * max(1.0, t):
+                    if callback is not None:
+                        callback(self, nxt[s]) if is_frame else callback(self)
+                    nxt[s] += 1
         if self.time < end:
             self.advance_to(end)
             self.check()
