@@ -72,6 +72,10 @@ def main(argv=None) -> int:
         from warp_sph.render import main as render_main
 
         return render_main(argv[1:])
+    if argv and argv[0] == "validate":
+        from warp_sph.validate import main as validate_main
+
+        return validate_main(argv[1:])
     args = _parser().parse_args(argv)
     if args.help_scene:
         print("Scene keys (YAML); vectors have `dimensions` components:\n")

@@ -146,7 +146,7 @@ class Simulation:
                 break
             self.advance_to(t)
             self.check()
-            for s, (r, callback, is_frame) in enumerate(streams):
+            for s, (_r, callback, is_frame) in enumerate(streams):
                 if abs(times[s] - t) <= 1e-12 * max(1.0, t):
                     if callback is not None:
                         callback(self, nxt[s]) if is_frame else callback(self)

@@ -1,0 +1,266 @@
+"""``python -m warp_sph validate CASE``: run a shipped validation case, compare it with its reference, and
+write the numbers (CSV) and a plot (PNG) of simulation against reference.
+
+Cases and targets (the validation issue's):
+    dam_break_2d    Martin & Moyce (1952) front Z(T) within 5 % for T <= 3, residual height H(tau) within
+                    5 % for tau <= 3; resolution = a / dp (default 40).
+    hydrostatic_2d  probes at y = H/4, H/2, 3H/4 within 2 % of rho0 g (H - y) (mean over the last 0.5 s of
+                    2 s); resolution = H / dp (default 40).
+    poiseuille_2d   Morris et al. (1997): profile L2 error < 1 % of v0 at steady state (t = 1 s), < 2 % at
+                    t = 0.1 s and 0.2 s; resolution = L / dp (default 20).
+    spheric2_3d     SPHERIC Test 2 to t = 1.5 s with its gauges written as CSV (no reference asserted);
+                    resolution = 1 / dp in 1/m (default 25, dp = 0.04 m).
+Exit status 0 when every metric meets its target, 1 otherwise, 2 for bad arguments.
+"""
+
+import argparse
+import csv
+import math
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+G = 9.81
+
+
+def _scene(name):
+    from warp_sph.scene import load_scene
+
+    path = ROOT / "scenes" / f"{name}.yaml"
+    if not path.exists():  # installed without the repository's scenes
+        raise SystemExit(f"error: {path} not found; run from a checkout of warp_sph")
+    return load_scene(path)
+
+
+def _reference(name):
+    path = ROOT / "tests" / "data" / name
+    return np.loadtxt(path, delimiter=",", comments="#", skiprows=4)
+
+
+def dam_break_2d(resolution, device, out):
+    from warp_sph.probes import Probes
+    from warp_sph.simulation import Simulation
+
+    a = 0.05715
+    scene = _scene("dam_break_2d")
+    scene.particle_spacing = a / resolution
+    front = _reference("martin_moyce_1952_front_n2_2.csv")
+    height = _reference("martin_moyce_1952_height_n2_2.csv")
+    front = front[front[:, 0] <= 3.0]
+    height = height[height[:, 0] <= 3.0]
+    t_front = front[:, 0] / math.sqrt(2 * G / a)  # T = t sqrt(2 g / a)
+    t_height = height[:, 0] / math.sqrt(G / a)  # tau = t sqrt(g / a)
+    sim = Simulation(scene, device=device)
+    probes = Probes(sim)
+    col = {n: k for k, n in enumerate(probes.names)}
+    events = sorted({(float(t), "front") for t in t_front} | {(float(t), "height") for t in t_height})
+    got = {"front": {}, "height": {}}
+    for t, _kind in events:
+        sim.advance_to(t)
+        values = probes.sample()
+        got["front"][t] = values[col["front_x"]] / a
+        got["height"][t] = values[col["height_back_wall"]] / (2 * a)
+    z = np.array([got["front"][float(t)] for t in t_front])
+    hh = np.array([got["height"][float(t)] for t in t_height])
+    rows = [("front", T, ref, sim_v) for T, ref, sim_v in zip(front[:, 0], front[:, 1], z, strict=True)]
+    rows += [("height", T, ref, sim_v) for T, ref, sim_v in zip(height[:, 0], height[:, 1], hh, strict=True)]
+    err_front = float(np.max(np.abs(z - front[:, 1]) / front[:, 1]))
+    err_height = float(np.max(np.abs(hh - height[:, 1]) / height[:, 1]))
+    metrics = [
+        ("front Z(T), T <= 3: max relative error", err_front, 0.05),
+        ("height H(tau), tau <= 3: max relative error", err_height, 0.05),
+    ]
+    plots = [
+        ("T = t sqrt(2g/a)", "Z = front / a", front[:, 0], front[:, 1], z),
+        ("tau = t sqrt(g/a)", "H = height / 2a", height[:, 0], height[:, 1], hh),
+    ]
+    return sim, rows, metrics, plots
+
+
+def hydrostatic_2d(resolution, device, out):
+    from warp_sph.probes import Probes
+    from warp_sph.scene import load_scene
+    from warp_sph.simulation import Simulation
+
+    depth, width = 0.4, 0.4
+    ys = [depth / 4, depth / 2, 3 * depth / 4]
+    scene = load_scene(
+        {
+            "name": "hydrostatic_2d",
+            "dimensions": 2,
+            "particle_spacing": depth / resolution,
+            "gravity": [0.0, -G],
+            "domain": {"min": [0.0, 0.0], "max": [width, 2 * depth]},
+            "fluid_blocks": [{"min": [0.0, 0.0], "max": [width, depth]}],
+            "boundaries": [{"type": "tank", "min": [0.0, 0.0], "max": [width, 2 * depth], "open_top": True}],
+            "probes": [{"type": "pressure", "point": [width / 2, y]} for y in ys] + [{"type": "max_velocity"}],
+            "time": {"end": 2.0},
+        }
+    )
+    sim = Simulation(scene, device=device)
+    probes = Probes(sim)
+    samples = []
+    for k in range(1, 41):
+        sim.advance_to(0.05 * k)
+        samples.append([sim.time] + probes.sample())
+    s = np.array(samples)
+    late = s[s[:, 0] >= 1.5 - 1e-9]
+    scale = 1000.0 * G * depth
+    rows, metrics = [], []
+    for i, y in enumerate(ys):
+        ref = 1000.0 * G * (depth - y)
+        mean = float(np.mean(late[:, 1 + i]))
+        rows.append(("pressure", y, ref, mean))
+        metrics.append((f"pressure at y = {y:g} m (mean over 1.5-2 s) / rho0 g H", abs(mean - ref) / scale, 0.02))
+    metrics.append(("max speed at 2 s / sqrt(g H)", float(s[-1, -1]) / math.sqrt(G * depth), 0.05))
+    plots = [("time [s]", "pressure [Pa]", s[:, 0], None, s[:, 1:4])]
+    return sim, rows, metrics, plots
+
+
+def poiseuille_2d(resolution, device, out):
+    from warp_sph.simulation import Simulation
+
+    length, force, nu = 1e-3, 2e-4, 1e-6
+    v0 = force * length**2 / (8 * nu)
+    scene = _scene("poiseuille_2d")
+    if resolution != 20:
+        # Same construction at another spacing: plates' first layers on the walls, fluid in [dp/2, L - dp/2].
+        dp = length / resolution
+        scene.particle_spacing = dp
+        scene.domain.max = [10 * dp, length]
+        scene.fluid_blocks[0].min, scene.fluid_blocks[0].max = [0.0, dp / 2], [10 * dp, length - dp / 2]
+        scene.boundaries[0].min, scene.boundaries[0].max = [0.0, -2.5 * dp], [10 * dp, dp / 2]
+        scene.boundaries[1].min, scene.boundaries[1].max = [0.0, length - dp / 2], [10 * dp, length + 2.5 * dp]
+    sim = Simulation(scene, device=device)
+
+    def series(y, t, terms=50):
+        v = force / (2 * nu) * y * (length - y)
+        for n in range(terms):
+            k = 2 * n + 1
+            v -= (
+                4
+                * force
+                * length**2
+                / (nu * math.pi**3 * k**3)
+                * np.sin(math.pi * y * k / length)
+                * np.exp(-(k**2) * math.pi**2 * nu * t / length**2)
+            )
+        return v
+
+    rows, metrics, profiles = [], [], []
+    for t, target in ((0.1, 0.02), (0.2, 0.02), (1.0, 0.01)):
+        sim.advance_to(t)
+        f = sim.fluid()
+        y, vx = f["position"][:, 1].astype(float), f["velocity"][:, 0].astype(float)
+        ref = series(y, t)
+        err = float(np.sqrt(np.mean((vx - ref) ** 2)) / v0)
+        order = np.argsort(y)
+        rows += [
+            (f"v_x at t = {t:g} s", yy, rr, vv) for yy, rr, vv in zip(y[order], ref[order], vx[order], strict=True)
+        ]
+        metrics.append((f"profile L2 error / v0 at t = {t:g} s", err, target))
+        profiles.append((y[order], ref[order], vx[order], t))
+    yy = np.linspace(0, length, 101)
+    plots = [
+        (
+            "y [m]",
+            "v_x [m/s]",
+            [p[0] for p in profiles],
+            [series(yy, p[3]) for p in profiles],
+            [p[2] for p in profiles],
+            yy,
+        )
+    ]
+    return sim, rows, metrics, plots
+
+
+def spheric2_3d(resolution, device, out):
+    from warp_sph.probes import ProbeWriter
+    from warp_sph.simulation import Simulation
+
+    scene = _scene("dam_break_3d")
+    scene.particle_spacing = 1.0 / resolution
+    sim = Simulation(scene, device=device)
+    writer = ProbeWriter(sim, out)
+    sim.run(1.5, on_sample=writer, sample_fps=100.0)
+    writer.close()
+    return sim, [], [], []
+
+
+CASES = {
+    "dam_break_2d": (dam_break_2d, 40),
+    "hydrostatic_2d": (hydrostatic_2d, 40),
+    "poiseuille_2d": (poiseuille_2d, 20),
+    "spheric2_3d": (spheric2_3d, 25),
+}
+
+
+def _plot(plots, path, title):
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return False
+    fig, axes = plt.subplots(1, len(plots), figsize=(5.5 * len(plots), 4), squeeze=False)
+    for ax, p in zip(axes[0], plots, strict=True):
+        xlabel, ylabel, x, ref, sim = p[:5]
+        if isinstance(x, list):  # several profiles (poiseuille)
+            yy = p[5]
+            for xi, ri, si in zip(x, ref, sim, strict=True):
+                ax.plot(yy, ri, "k-", lw=1)
+                ax.plot(xi, si, "o", ms=3)
+        else:
+            if ref is not None:
+                ax.plot(x, ref, "ks", label="reference")
+            sims = np.atleast_2d(np.asarray(sim).T).T if np.ndim(sim) == 2 else np.asarray(sim)[:, None]
+            for k in range(sims.shape[1]):
+                ax.plot(x, sims[:, k], "-", label="warp_sph" if sims.shape[1] == 1 else f"probe {k}")
+            ax.legend()
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+    return True
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m warp_sph validate", description=__doc__.split("\n\n")[0])
+    p.add_argument("case", choices=sorted(CASES))
+    p.add_argument("--device", help="Warp device (default: the GPU if there is one)")
+    p.add_argument("--resolution", type=int, help="particles per reference length (see the case list)")
+    p.add_argument("--out", help="output directory (default: validation/CASE)")
+    args = p.parse_args(argv)
+    func, default_res = CASES[args.case]
+    res = args.resolution or default_res
+    if res < 4:
+        print(f"error: --resolution must be >= 4, got {res}", file=sys.stderr)
+        return 2
+    out = pathlib.Path(args.out or pathlib.Path("validation") / args.case)
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    sim, rows, metrics, plots = func(res, args.device, out)
+    wall = time.perf_counter() - start
+    with open(out / f"{args.case}_{res}.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["quantity", "x", "reference", "warp_sph"])
+        w.writerows(rows)
+    title = f"{args.case}, resolution {res}, {sim.n_fluid} fluid particles, {sim.device}"
+    plotted = _plot(plots, out / f"{args.case}_{res}.png", title) if plots else False
+    print(f"{title}: {sim.steps} steps in {wall:.1f} s")
+    ok = True
+    for name, value, target in metrics:
+        good = value <= target
+        ok &= good
+        print(f"  {name}: {value:.4f} (target {target:g}) {'PASS' if good else 'FAIL'}")
+    print(
+        f"numbers in {out / f'{args.case}_{res}.csv'}" + (f", plot {out / f'{args.case}_{res}.png'}" if plotted else "")
+    )
+    return 0 if ok else 1
