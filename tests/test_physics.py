@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import DATA
+from warp_sph.references import poiseuille_series
 from warp_sph.scene import load_scene
 from warp_sph.simulation import Simulation
 
@@ -127,20 +128,14 @@ def test_cpu_and_gpu_agree(integrator):
     assert dx < 1e-3 * 0.01 and dv < 1e-3 * np.sqrt(G * 0.1)
 
 
-def _poiseuille_series(y, t, force, nu, length, terms=50):
-    """Morris, Fox & Zhu (1997): start-up of plane Poiseuille flow, v_x(y, t)."""
-    v = force / (2 * nu) * y * (length - y)
-    for n in range(terms):
-        k = 2 * n + 1
-        v -= (
-            4
-            * force
-            * length**2
-            / (nu * np.pi**3 * k**3)
-            * np.sin(np.pi * y * k / length)
-            * np.exp(-(k**2) * np.pi**2 * nu * t / length**2)
-        )
-    return v
+def test_poiseuille_series_limits():
+    """The reference itself: zero at rest (t = 0, to the series' truncation), the parabola F/(2 nu) y (L - y)
+    once the transient has decayed, and zero on the plates at all times."""
+    y = np.linspace(0.0, 1e-3, 41)
+    steady = 2e-4 / (2 * 1e-6) * y * (1e-3 - y)
+    assert np.max(np.abs(poiseuille_series(y, 0.0, 2e-4, 1e-6, 1e-3))) < 1e-3 * steady.max()
+    np.testing.assert_allclose(poiseuille_series(y, 10.0, 2e-4, 1e-6, 1e-3), steady, atol=1e-12)
+    assert np.all(np.abs(poiseuille_series(np.array([0.0, 1e-3]), 0.1, 2e-4, 1e-6, 1e-3)) < 1e-15)
 
 
 def test_poiseuille_flow_against_series_solution(device):
@@ -159,7 +154,7 @@ def test_poiseuille_flow_against_series_solution(device):
         sim.advance_to(t)
         f = sim.fluid()
         y, vx = f["position"][:, 1], f["velocity"][:, 0]
-        err = np.sqrt(np.mean((vx - _poiseuille_series(y, t, force, nu, length)) ** 2)) / v0
+        err = np.sqrt(np.mean((vx - poiseuille_series(y, t, force, nu, length)) ** 2)) / v0
         print(f"t = {t}: L2 error {err:.4f} v0, v_max {vx.max() / v0:.4f} v0")
         assert err < bound
         x = f["position"][:, 0]

@@ -121,6 +121,7 @@ def hydrostatic_2d(resolution, device, out):
 
 
 def poiseuille_2d(resolution, device, out):
+    from warp_sph.references import poiseuille_series
     from warp_sph.simulation import Simulation
 
     length, force, nu = 1e-3, 2e-4, 1e-6
@@ -136,19 +137,8 @@ def poiseuille_2d(resolution, device, out):
         scene.boundaries[1].min, scene.boundaries[1].max = [0.0, length - dp / 2], [10 * dp, length + 2.5 * dp]
     sim = Simulation(scene, device=device)
 
-    def series(y, t, terms=50):
-        v = force / (2 * nu) * y * (length - y)
-        for n in range(terms):
-            k = 2 * n + 1
-            v -= (
-                4
-                * force
-                * length**2
-                / (nu * math.pi**3 * k**3)
-                * np.sin(math.pi * y * k / length)
-                * np.exp(-(k**2) * math.pi**2 * nu * t / length**2)
-            )
-        return v
+    def series(y, t):
+        return poiseuille_series(y, t, force, nu, length)
 
     rows, metrics, profiles = [], [], []
     for t, target in ((0.1, 0.02), (0.2, 0.02), (1.0, 0.01)):

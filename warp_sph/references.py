@@ -1,0 +1,34 @@
+"""Analytic reference solutions used by the validation cases and their tests."""
+
+import math
+
+import numpy as np
+
+
+def poiseuille_series(y, t, force, nu, length, terms=50):
+    """Start-up of plane Poiseuille flow between plates at y = 0 and y = L (Morris, Fox & Zhu 1997):
+
+    v_x(y, t) = F/(2 nu) y (L - y)
+                - sum_{n>=0} 4 F L^2 / (nu pi^3 (2n+1)^3) sin(pi y (2n+1) / L) exp(-(2n+1)^2 pi^2 nu t / L^2)
+
+    Args:
+        y: Heights [m] (array).
+        t: Time since the start from rest [s].
+        force: Body force per unit mass F [m/s^2].
+        nu: Kinematic viscosity [m^2/s].
+        length: Plate spacing L [m].
+        terms: Series terms kept (the n-th decays as (2n+1)^-3).
+    """
+    y = np.asarray(y, dtype=np.float64)
+    v = force / (2 * nu) * y * (length - y)
+    for n in range(terms):
+        k = 2 * n + 1
+        v -= (
+            4
+            * force
+            * length**2
+            / (nu * math.pi**3 * k**3)
+            * np.sin(math.pi * y * k / length)
+            * np.exp(-(k**2) * math.pi**2 * nu * t / length**2)
+        )
+    return v
