@@ -12,6 +12,7 @@ import numpy as np
 import warp as wp
 
 from warp_sph.kernels import wcsph as kw
+from warp_sph.kernels.grid import CellGrid
 
 # Cells per particle allowed before a coarser grid is chosen, and before the domain is refused as too empty.
 _CELLS_PER_PARTICLE = 2
@@ -32,7 +33,7 @@ class CellList:
             ``lower`` and spans one period.
 
     Attributes:
-        grid: The :class:`~warp_sph.kernels.wcsph.CellGrid` passed to the kernels.
+        grid: The :class:`~warp_sph.kernels.grid.CellGrid` passed to the kernels.
         cell_start: ``wp.array[int]`` of n_cells + 1 exclusive prefix counts: cell c holds the sorted
             particles ``[cell_start[c], cell_start[c + 1])``.
         perm: ``wp.array[int]`` of n: sorted position -> index in the binned arrays.
@@ -74,7 +75,7 @@ class CellList:
         self.n = n
         self.n_cells = n_cells
         self.cells_per_support = k
-        g = kw.CellGrid()
+        g = CellGrid()
         origin = lower.copy()
         widths = np.where(periodic, span / np.maximum(dims, 1), width)
         if dimensions == 2:
