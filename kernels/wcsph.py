@@ -71,6 +71,7 @@ class SphParams:
         domain_min: Lower corner of the box the fluid must stay in [m].
         domain_max: Upper corner of that box [m].
         period: Domain length along periodic axes, 0 along the others [m].
+        background_pressure: Uniform pressure added in the momentum equation only [Pa].
     """
 
     kernel: KernelParams
@@ -91,6 +92,7 @@ class SphParams:
     domain_min: wp.vec3
     domain_max: wp.vec3
     period: wp.vec3
+    background_pressure: float
 
 
 @wp.func
@@ -144,7 +146,10 @@ def pack_records(p: SphParams, x: wp.vec3, v: wp.vec3, rho: float, fluid: bool):
     w = rho
     if not fluid:
         w = -rho
-    return wp.vec4(x[0], x[1], x[2], w), wp.vec4(v[0], v[1], v[2], tait_pressure(p, rho) / (rho * rho))
+    # The momentum equation sees p + p_background: a uniform pressure changes no physics but keeps the
+    # particle arrangement regular where p would otherwise go negative (tensile instability).
+    p_total = tait_pressure(p, rho) + p.background_pressure
+    return wp.vec4(x[0], x[1], x[2], w), wp.vec4(v[0], v[1], v[2], p_total / (rho * rho))
 
 
 @wp.kernel

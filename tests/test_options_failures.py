@@ -115,3 +115,26 @@ def test_zero_step_changes_nothing_and_half_step_rates_match(integrator, device,
     after = {**{"f_" + k: v for k, v in sim.fluid().items()}, **{"b_" + k: v for k, v in sim.boundary().items()}}
     for k in ("f_position", "f_velocity", "b_position", "b_velocity", "b_density"):
         np.testing.assert_array_equal(before[k], after[k], err_msg=k)
+
+
+def test_background_pressure_moves_nothing_at_rest(device, tmp_path):
+    """A uniform background pressure adds only sum_j m 2 p_b / rho^2 grad W, which vanishes on a periodic
+    lattice at rest: the fluid stays at rest, and reported pressures exclude p_b."""
+    scene = load_scene(
+        {
+            "dimensions": 2,
+            "particle_spacing": 0.05,
+            "periodic": ["x", "y"],
+            "domain": {"min": [0.0, 0.0], "max": [1.0, 1.0]},
+            "solver": {"sound_speed": 10.0, "background_pressure": 1.0e5},
+            "fluid_blocks": [{"min": [0.0, 0.0], "max": [1.0, 1.0]}],
+            "time": {"end": 0.05},
+        }
+    )
+    sim = Simulation(scene, device=device)
+    x0 = sim.fluid()["position"]
+    sim.advance_to(0.05)
+    f = sim.fluid()
+    assert np.abs(f["velocity"]).max() < 1e-4
+    assert np.abs(f["position"] - x0).max() < 1e-6
+    assert np.abs(f["pressure"]).max() < 1.0

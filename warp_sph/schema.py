@@ -140,6 +140,14 @@ SCENE = Key(
                     default="continuity",
                     choices=("continuity", "summation"),
                 ),
+                "background_pressure": Key(
+                    "float",
+                    "uniform pressure added in the momentum equation, against tensile instability where the flow's "
+                    "own pressure goes negative (e.g. vortices); output pressures exclude it",
+                    default=0.0,
+                    unit="Pa",
+                    low=0.0,
+                ),
                 "cfl": Key(
                     "float", "CFL number of the adaptive time step", default=0.2, low=0.0, high=1.0, low_open=True
                 ),

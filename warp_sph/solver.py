@@ -43,6 +43,7 @@ def make_params(model: Model, solver_cfg, viscosity: float) -> kw.SphParams:
     p.body_force = wp.vec3(*(model.body_force if model.body_force is not None else np.zeros(3)).tolist())
     p.domain_min = wp.vec3(*model.domain_min.tolist())
     p.domain_max = wp.vec3(*model.domain_max.tolist())
+    p.background_pressure = float(solver_cfg.background_pressure)
     p.period = wp.vec3(*(model.period if model.period is not None else np.zeros(3)).tolist())
     return p
 
