@@ -105,6 +105,7 @@ def test_summation_density_of_lattice_is_rho0(name, dim, device):
             density_diffusion_model="none",
             artificial_viscosity=0.0,
             viscosity_model="artificial",
+            background_pressure=0.0,
         ),
     )
     params = make_params(model, cfg, 0.0)
