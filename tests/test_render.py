@@ -105,7 +105,35 @@ def test_bad_render_arguments(run_dir, tmp_path, capsys, args, words):
 
 def test_render_without_series_is_refused(tmp_path, capsys):
     assert render_main([str(tmp_path)]) == 2
-    assert "no .pvd series" in capsys.readouterr().err
+    assert "no .pvd series or .usda stage" in capsys.readouterr().err
+
+
+def test_render_reads_the_usd_stage_like_the_vtk_series(tmp_path):
+    """A run written as USD only renders the same pictures as the same run written as VTK."""
+    pytest.importorskip("pxr")
+    pics = {}
+    for fmt in ("vtk", "usd"):
+        sim = Simulation(tiny_scene(tmp_path / fmt, 2), device="cpu")
+        writer = OutputWriter(sim, tmp_path / fmt / "out", [fmt])
+        sim.run(on_frame=writer.write_frame)
+        writer.close(sim.summary())
+        assert (
+            render_main(
+                [
+                    str(tmp_path / fmt / "out"),
+                    "--to",
+                    str(tmp_path / f"png_{fmt}"),
+                    "--size",
+                    "200x120",
+                    "--quiet",
+                    "--frames",
+                    "2",
+                ]
+            )
+            == 0
+        )
+        pics[fmt] = _pixels(tmp_path / f"png_{fmt}" / "tiny_000002.png")
+    assert np.abs(pics["vtk"] - pics["usd"]).mean() < 1.0
 
 
 def _rss_mib():

@@ -3,10 +3,11 @@
 ``python -m warp_sph render OUTPUT_DIR [--to DIR] [--movie out.mp4|out.gif] [--color-by speed|pressure|density]
 [--camera iso|side|top|x,y,z] [--size 1280x720] [--points|--surface] [--frames a:b:step]``
 
-Reads the ``.pvd`` series and the boundary ``.vtp`` the run wrote; writes one PNG per frame with a colour
-bar (with units) and the simulated time, and optionally a GIF (Pillow) or MP4 (imageio-ffmpeg, the
-``movie`` extra). ``--surface`` renders the free surface: the SPH volume fraction splatted on a grid of
-spacing dp/2, its 0.5 isosurface in 3D or the region above 0.5 in 2D, coloured by the chosen field.
+Reads the ``.pvd`` series and the boundary ``.vtp`` the run wrote (or, without them, the USD stage);
+writes one PNG per frame with a colour bar (with units) and the simulated time, and optionally a GIF
+(Pillow) or MP4 (imageio-ffmpeg, the ``movie`` extra). ``--surface`` renders the free surface: the SPH
+volume fraction splatted on a grid of spacing dp/2, its 0.5 isosurface in 3D or the region above 0.5 in 2D,
+coloured by the chosen field.
 """
 
 import argparse
@@ -27,11 +28,19 @@ class RenderError(ValueError):
 
 
 def read_series(directory):
-    """``(name, [(time, path), ...], boundary_path, run_info)`` of an output directory."""
+    """``(name, [(time, source), ...], boundary_source, run_info)`` of an output directory.
+
+    Reads the ``.pvd`` series when there is one, else the USD stage (``NAME.usda``); a source is a path
+    (VTK) or a ``(stage path, time code)`` pair (USD), loaded by :func:`load_mesh`.
+    """
     directory = pathlib.Path(directory)
     pvds = sorted(directory.glob("*.pvd"))
+    info = json.loads((directory / "run.json").read_text()) if (directory / "run.json").exists() else {}
     if not pvds:
-        raise RenderError(f"{directory}: no .pvd series here (run with the vtk format)")
+        stages = sorted(directory.glob("*.usda"))
+        if not stages:
+            raise RenderError(f"{directory}: no .pvd series or .usda stage here")
+        return _read_stage(stages[0], info)
     pvd = pvds[0]
     try:
         sets = ET.parse(pvd).getroot().findall("./Collection/DataSet")
@@ -42,8 +51,39 @@ def read_series(directory):
         raise RenderError(f"{pvd}: the series has no frames")
     name = pvd.stem
     boundary = directory / f"{name}_boundary.vtp"
-    info = json.loads((directory / "run.json").read_text()) if (directory / "run.json").exists() else {}
     return name, frames, boundary if boundary.exists() else None, info
+
+
+def _read_stage(path, info):
+    from pxr import Usd
+
+    stage = Usd.Stage.Open(str(path))
+    if not stage or not stage.GetPrimAtPath("/World/Fluid"):
+        raise RenderError(f"{path}: not a warp_sph stage (no /World/Fluid)")
+    tcps = stage.GetTimeCodesPerSecond()
+    first, last = int(stage.GetStartTimeCode()), int(stage.GetEndTimeCode())
+    frames = [(k / tcps, (path, k)) for k in range(first, last + 1)]
+    boundary = (path, None) if stage.GetPrimAtPath("/World/Boundary") else None
+    return path.stem, frames, boundary, info
+
+
+def load_mesh(pv, source):
+    """A pyvista PolyData of one frame (or of the boundary) from a VTK path or a USD (stage, time) pair."""
+    if not isinstance(source, tuple):
+        return pv.read(source)
+    from pxr import Usd, UsdGeom
+
+    path, time = source
+    stage = Usd.Stage.Open(str(path))
+    prim = UsdGeom.Points(stage.GetPrimAtPath("/World/Fluid" if time is not None else "/World/Boundary"))
+    t = Usd.TimeCode(time) if time is not None else Usd.TimeCode.Default()
+    mesh = pv.PolyData(np.array(prim.GetPointsAttr().Get(t), dtype=np.float32))
+    if time is not None:
+        mesh["velocity"] = np.array(prim.GetVelocitiesAttr().Get(t), dtype=np.float32)
+        api = UsdGeom.PrimvarsAPI(prim)
+        for name in ("density", "pressure"):
+            mesh[name] = np.array(api.GetPrimvar(name).Get(t), dtype=np.float32)
+    return mesh
 
 
 def parse_frames(spec, n):
@@ -183,12 +223,12 @@ def render(
     dp = float(info.get("particle_spacing", 0.0))
     if surface and dp <= 0.0:
         raise RenderError(f"{directory}: run.json gives no particle_spacing, which --surface needs")
-    meshes = {k: pv.read(series[k][1]) for k in picks}
+    meshes = {k: load_mesh(pv, series[k][1]) for k in picks}
     values = {k: field(m, color_by) for k, m in meshes.items()}
     lo = min(float(v.min()) for v in values.values())
     hi = max(float(v.max()) for v in values.values())
     clim = (lo, hi if hi > lo else lo + 1.0)
-    boundary = pv.read(boundary_path) if boundary_path else None
+    boundary = load_mesh(pv, boundary_path) if boundary_path else None
     paths = []
     for count, k in enumerate(picks, 1):
         time, _ = series[k]
