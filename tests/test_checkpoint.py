@@ -126,9 +126,15 @@ def test_stopped_run_leaves_a_readable_series(tmp_path, sig):
     if sig == signal.SIGINT:
         assert proc.returncode == 130 and "interrupted at t = " in err
         assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
-        from pxr import Usd
+        from pxr import Usd, UsdGeom
 
-        assert Usd.Stage.Open(str(out / "tiny_cli.usda")).GetEndTimeCode() >= 2
+        # Each frame goes to VTK, then USD: the interrupt may land between them, so the stage holds every
+        # frame the series does, or all but the last, and its last frame reads back.
+        stage = Usd.Stage.Open(str(out / "tiny_cli.usda"))
+        end = stage.GetEndTimeCode()
+        assert end >= len(frames) - 2
+        points = UsdGeom.Points(stage.GetPrimAtPath("/World/Fluid")).GetPointsAttr().Get(end)
+        assert len(points) > 0
 
 
 def test_unwritable_output_directory_is_reported_before_the_run(tmp_path):
