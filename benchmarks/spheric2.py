@@ -36,6 +36,18 @@ def _mem_used(device):
         return None
 
 
+def timed_steps(step, device, steps, warmup):
+    """Seconds for ``steps`` calls of ``step`` after ``warmup`` untimed ones, the device synchronised."""
+    for _ in range(warmup):
+        step()
+    wp.synchronize_device(device)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        step()
+    wp.synchronize_device(device)
+    return time.perf_counter() - t0
+
+
 def mean_neighbours(sim, sample=20000):
     """Mean number of particles inside the kernel support of a fluid particle (self excluded)."""
     from warp_sph.kernels import wcsph as kw
@@ -72,14 +84,7 @@ def bench_warp_sph(dp, ratio, integrator, device, steps, warmup, profile_steps):
     wp.synchronize_device(device)
     setup = time.perf_counter() - t0
     after = _mem_used(device)
-    for _ in range(warmup):
-        sim.step()
-    wp.synchronize_device(device)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        sim.step()
-    wp.synchronize_device(device)
-    elapsed = time.perf_counter() - t0
+    elapsed = timed_steps(sim.step, device, steps, warmup)
     timings = {}
     for _ in range(profile_steps):
         sim.step(timings=timings)
@@ -118,14 +123,7 @@ def bench_example_sph(n_target, device, steps, warmup):
     with wp.ScopedDevice(device), contextlib.redirect_stdout(io.StringIO()):
         ex = Sized(stage_path=None)
         ex.sim_step_to_frame_ratio = 1
-        for _ in range(warmup):
-            ex.step()
-        wp.synchronize_device(device)
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            ex.step()
-        wp.synchronize_device(device)
-        elapsed = time.perf_counter() - t0
+        elapsed = timed_steps(ex.step, device, steps, warmup)
     return {
         "code": "warp example_sph (baseline)",
         "particles": ex.n,

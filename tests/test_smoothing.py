@@ -108,16 +108,3 @@ def test_lattice_sums(name, device):
     w, g = _evaluate(k, pts, device)
     assert abs(np.sum(w) * dp**3 - 1.0) < 5e-3
     assert np.max(np.abs(np.sum(g, axis=0) * dp**3)) * h < 3e-2
-
-
-@pytest.mark.parametrize("name,dim", CASES)
-def test_host_kernel_matches_device(name, dim):
-    """The probes' host copy of W (warp_sph.probes) equals the device functions."""
-    from warp_sph.probes import _kernel_values
-
-    k = kernel_params(name, dim, H)
-    r = np.linspace(0.0, 1.2 * k.support, 97)
-    offsets = np.zeros((len(r), 3))
-    offsets[:, 0] = r
-    w_dev, _ = _evaluate(k, offsets, "cpu")
-    np.testing.assert_allclose(_kernel_values(name, dim, H, r), w_dev, rtol=2e-6, atol=1e-6 * w_dev.max())

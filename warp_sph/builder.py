@@ -61,7 +61,6 @@ class Model:
     domain_min: np.ndarray
     domain_max: np.ndarray
     fluid_height: float
-    boundary_owner: np.ndarray = None
     body_force: np.ndarray = None
     period: np.ndarray = None
 
@@ -131,10 +130,10 @@ def near(points: np.ndarray, others: np.ndarray, radius: float) -> np.ndarray:
 
 
 def _boundary_particles(scene: Scene, dp: float, layers_auto: int):
-    """Particles of every tank and box, with the index of the boundary each came from."""
+    """Particles (n, d) of every tank and box, later boundaries skipping places an earlier one holds."""
     d = scene.dimensions
     up = _up_axis(scene)
-    chunks, owners = [], []
+    chunks = []
     for bi, b in enumerate(scene.boundaries):
         lo, hi = np.array(b.min), np.array(b.max)
         layers = layers_auto if b.layers == "auto" else b.layers
@@ -161,10 +160,9 @@ def _boundary_particles(scene: Scene, dp: float, layers_auto: int):
         if chunks:
             pts = pts[~near(pts, np.concatenate(chunks), 0.5 * dp)]
         chunks.append(pts)
-        owners.append(np.full(len(pts), bi))
     if not chunks:
-        return np.zeros((0, d)), np.zeros(0, dtype=np.int64)
-    return np.concatenate(chunks), np.concatenate(owners)
+        return np.zeros((0, d))
+    return np.concatenate(chunks)
 
 
 def velocity_field(field, pts: np.ndarray, rho0: float):
@@ -225,7 +223,7 @@ def build(scene: Scene) -> Model:
     vel = np.concatenate(vel)
     top = np.concatenate(top)
 
-    bnd, owner = _boundary_particles(scene, dp, layers_auto)
+    bnd = _boundary_particles(scene, dp, layers_auto)
     clash = near(fluid, bnd, 0.5 * dp)
     if np.any(clash):
         k = int(np.argmax(clash))
@@ -298,5 +296,4 @@ def build(scene: Scene) -> Model:
         depth_b = np.where(cover, np.maximum(depth_b, hi[up] - bnd[:, up]), depth_b)
     rho_b = np.where(depth_b > 0.0, model.hydrostatic_density(depth_b), rho0)
     model.densities = np.concatenate([rho_f, rho_b]).astype(np.float32)
-    model.boundary_owner = owner
     return model

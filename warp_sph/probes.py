@@ -16,29 +16,27 @@ import math
 
 import numpy as np
 
-from warp_sph.smoothing import KERNELS
+from warp_sph.smoothing import kernel_params
 
 
-def _kernel_values(name, dim, h, r):
-    """W(r, h) on the host, in float64 (the same shapes as the device functions)."""
-    info = KERNELS[name]
-    q = r / h
-    norm = info.alpha[dim - 1] / h**dim
-    pos = lambda x: np.maximum(x, 0.0)  # noqa: E731
-    if name == "lucy":
-        f = (1 + 3 * q) * pos(1 - q) ** 3
-    elif name == "cubic_spline":
-        f = np.where(q < 1, 2 / 3 - q**2 + q**3 / 2, pos(2 - q) ** 3 / 6)
-    elif name == "quartic_spline":
-        f = pos(2.5 - q) ** 4 - 5 * pos(1.5 - q) ** 4 + 10 * pos(0.5 - q) ** 4
-    elif name == "quintic_spline":
-        f = pos(3 - q) ** 5 - 6 * pos(2 - q) ** 5 + 15 * pos(1 - q) ** 5
-    elif name == "wendland_c2":
-        f = pos(1 - q / 2) ** 4 * (2 * q + 1) if dim > 1 else pos(1 - q / 2) ** 3 * (1.5 * q + 1)
-    else:
-        a = pos(1 - q / 2)
-        f = a**6 * (35 / 12 * q**2 + 3 * q + 1) if dim > 1 else a**5 * (2 * q**2 + 2.5 * q + 1)
-    return np.where(q < info.support, norm * f, 0.0)
+def _kernel_values(sim, r):
+    """W(r, h) [1/m^d] of the simulation's kernel at distances ``r`` [m], by the device functions."""
+    import warp as wp
+
+    from warp_sph.kernels import smoothing as ks
+
+    r = np.asarray(r, dtype=np.float32).ravel()
+    if r.size == 0:
+        return np.zeros(0)
+    m = sim.model
+    k = kernel_params(sim.scene.solver.kernel, m.dimensions, m.h)
+    offsets = np.zeros((r.size, 3), np.float32)
+    offsets[:, 0] = r
+    x = wp.array(offsets, dtype=wp.vec3, device=sim.device)
+    w = wp.zeros(r.size, dtype=float, device=sim.device)
+    g = wp.zeros(r.size, dtype=wp.vec3, device=sim.device)
+    wp.launch(ks.evaluate_kernel, r.size, inputs=[k, x], outputs=[w, g], device=sim.device)
+    return w.numpy().astype(np.float64)
 
 
 class Probes:
@@ -97,7 +95,7 @@ class Probes:
         m = self.sim.model
         r = np.linalg.norm(x - point[None, :], axis=1)
         near = r < m.support
-        return near, _kernel_values(self.sim.scene.solver.kernel, m.dimensions, m.h, r[near])
+        return near, _kernel_values(self.sim, r[near])
 
     def _pressure(self, point, x, rho, pressure):
         near, w = self._weights(point, x)
@@ -118,7 +116,7 @@ class Probes:
         pts = np.repeat(position[None, : m.dimensions].astype(np.float64), len(ys), axis=0)
         pts[:, up] = ys
         r = np.linalg.norm(pts[:, None, :] - xc[None, :, :], axis=2)
-        w = _kernel_values(self.sim.scene.solver.kernel, m.dimensions, m.h, r)
+        w = _kernel_values(self.sim, r).reshape(r.shape)
         fraction = w @ vol
         wet = np.flatnonzero(fraction >= 0.5)
         return float(ys[wet[-1]]) if len(wet) else float(m.domain_min[up])

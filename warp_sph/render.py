@@ -202,7 +202,7 @@ def render(
         camera: ``iso``, ``side``, ``top`` or a view direction (3-vector).
         size: Image size in pixels (width, height).
         surface: Render the free surface instead of the particles.
-        frames: Frame indices to render (default: all).
+        frames: Frame indices to render, or an ``a:b:step`` string (default: all).
         progress: Print a progress bar.
     """
     os.environ.setdefault("PYVISTA_OFF_SCREEN", "true")
@@ -216,6 +216,8 @@ def render(
     if movie is not None and pathlib.Path(movie).suffix.lower() not in (".gif", ".mp4"):
         raise RenderError(f"--movie: expected a .gif or .mp4 file name, got {movie!r}")
     name, series, boundary_path, info = read_series(directory)
+    if isinstance(frames, str):
+        frames = parse_frames(frames, len(series))
     picks = list(range(len(series))) if frames is None else frames
     out = pathlib.Path(to) if to else pathlib.Path(directory) / "render"
     out.mkdir(parents=True, exist_ok=True)
@@ -316,7 +318,6 @@ def main(argv=None) -> int:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     args = p.parse_args(argv)
     try:
-        _, series, _, _ = read_series(args.directory)
         paths = render(
             args.directory,
             to=args.to,
@@ -325,7 +326,7 @@ def main(argv=None) -> int:
             camera=parse_camera(args.camera),
             size=parse_size(args.size),
             surface=args.surface,
-            frames=parse_frames(args.frames, len(series)),
+            frames=args.frames,
             progress=not args.quiet,
         )
     except RenderError as err:

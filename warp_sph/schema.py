@@ -7,6 +7,8 @@ reference, so they cannot drift apart.
 from dataclasses import dataclass, field
 from typing import Any
 
+from warp_sph.smoothing import DEFAULT_KERNEL, KERNELS
+
 REQUIRED = object()
 
 
@@ -45,7 +47,7 @@ class Key:
     min_items: int = 0
 
 
-KERNEL_NAMES = ("lucy", "cubic_spline", "quartic_spline", "quintic_spline", "wendland_c2", "wendland_c4")
+KERNEL_NAMES = tuple(KERNELS)
 FORMATS = ("vtk", "usd")
 
 _BOUNDARY_COMMON = {
@@ -100,7 +102,7 @@ SCENE = Key(
             "numerical method",
             default={},
             keys={
-                "kernel": Key("choice", "smoothing kernel", default="wendland_c2", choices=KERNEL_NAMES),
+                "kernel": Key("choice", "smoothing kernel", default=DEFAULT_KERNEL, choices=KERNEL_NAMES),
                 "smoothing_ratio": Key(
                     "float",
                     "h / dp; auto gives every kernel a support of about 2.6 dp (quintic 3 dp)",

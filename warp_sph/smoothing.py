@@ -112,9 +112,4 @@ def kernel_params(name: str, dim: int, h: float) -> ks.KernelParams:
     return p
 
 
-def support_radius(name: str, h: float) -> float:
-    """Support radius [m] of kernel ``name`` at smoothing length ``h`` [m]."""
-    return KERNELS[name].support * h
-
-
-__all__ = ["KERNELS", "DEFAULT_KERNEL", "KernelInfo", "kernel_params", "support_radius"]
+__all__ = ["KERNELS", "DEFAULT_KERNEL", "KernelInfo", "kernel_params"]

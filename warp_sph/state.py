@@ -25,10 +25,6 @@ class State:
         self.velocity_prev = wp.zeros(n, dtype=wp.vec3, device=device) if previous else None
         self.density_prev = wp.zeros(n, dtype=float, device=device) if previous else None
 
-    @property
-    def count(self) -> int:
-        return self.position.shape[0]
-
     def arrays(self) -> dict:
         """The state's arrays by name (the ``*_prev`` ones only when present)."""
         out = {"position": self.position, "velocity": self.velocity, "density": self.density}
@@ -42,11 +38,6 @@ class State:
     def nbytes(self) -> int:
         """Device memory of the state's arrays [bytes]."""
         return sum(wp.types.type_size_in_bytes(a.dtype) * a.size for a in self.arrays().values())
-
-    def assign(self, other: "State"):
-        """Copies ``other`` into this state (same size, device and layout)."""
-        for name, arr in self.arrays().items():
-            wp.copy(arr, other.arrays()[name])
 
     def upload(self, position: np.ndarray, velocity: np.ndarray, density: np.ndarray, ids=None, previous=None):
         """Copies host arrays (n, 3), (n, 3), (n,) into the state; ``ids`` default to 0..n-1 and the Verlet
