@@ -50,24 +50,16 @@ def timed_steps(step, device, steps, warmup):
 
 def mean_neighbours(sim, sample=20000):
     """Mean number of particles inside the kernel support of a fluid particle (self excluded)."""
-    from warp_sph.kernels import wcsph as kw
+    from warp_sph.cells import list_neighbours
 
-    solver = sim.solver
-    solver._neighbours(sim.state)
-    s = solver._sorted
-    n = solver.n
-    count = wp.zeros(n, dtype=int, device=sim.device)
-    lists = wp.zeros((n, 1), dtype=int, device=sim.device)
-    wp.launch(
-        kw.list_neighbors,
-        n,
-        inputs=[solver.cells.grid, solver.cells.cell_start, s.pos, solver.params.kernel.support],
-        outputs=[count, lists],
-        device=sim.device,
-    )
-    fluid = np.flatnonzero(s.ids.numpy() < sim.n_fluid)
+    scheme = sim.scheme
+    scheme.sort(sim.state)
+    perm = scheme.cells.perm.numpy()
+    x = wp.array(sim.state.x.numpy()[perm], dtype=wp.vec3, device=sim.device)
+    count, _ = list_neighbours(scheme.cells, x, sim.model.support, width=1)
+    fluid = np.flatnonzero(sim.state.ids.numpy()[perm] < sim.n_fluid)
     pick = fluid[np.linspace(0, len(fluid) - 1, min(len(fluid), sample)).astype(np.int64)]
-    return float(count.numpy()[pick].mean())
+    return float(count[pick].mean())
 
 
 def bench_warp_sph(dp, ratio, integrator, device, steps, warmup, profile_steps):
@@ -85,11 +77,13 @@ def bench_warp_sph(dp, ratio, integrator, device, steps, warmup, profile_steps):
     setup = time.perf_counter() - t0
     after = _mem_used(device)
     elapsed = timed_steps(sim.step, device, steps, warmup)
-    timings = {}
+    from warp_sph.schemes.base import StageTimer
+
+    sim.scheme.timer = StageTimer(device)
     for _ in range(profile_steps):
-        sim.step(timings=timings)
-    timings.pop("_last", None)
-    stages = {k: 1e3 * v / profile_steps for k, v in timings.items()}
+        sim.step()
+    stages = {k: 1e3 * v / profile_steps for k, v in sim.scheme.timer.seconds.items()}
+    sim.scheme.timer = StageTimer()
     n = sim.n_fluid + sim.n_boundary
     return {
         "code": f"warp_sph {integrator}, h/dp {ratio:g}",
@@ -101,11 +95,10 @@ def bench_warp_sph(dp, ratio, integrator, device, steps, warmup, profile_steps):
         "ms_neighbours": stages.get("neighbours"),
         "ms_forces": stages.get("forces"),
         "ms_integrate": stages.get("integrate"),
-        "ms_other": stages.get("other"),
         "steps_per_s": steps / elapsed,
         "particle_steps_per_s": n * steps / elapsed,
         "bytes_per_particle": (after - before) / n if before is not None and after is not None else None,
-        "cells_per_support": sim.solver.cells.cells_per_support,
+        "cells_per_support": sim.scheme.cells.cells_per_support,
         "setup_s": setup,
     }
 
@@ -153,8 +146,9 @@ def main(argv=None):
     p.add_argument("--no-compare", action="store_true", help="skip the other integrator and example_sph")
     p.add_argument("--json", help="also write the table as JSON to this file")
     args = p.parse_args(argv)
-    wp.config.quiet = True
-    wp.init()
+    from warp_sph.simulation import init_warp
+
+    init_warp()
     device = wp.get_device(args.device or ("cuda:0" if wp.is_cuda_available() else "cpu"))
     bench = (device, args.steps, args.warmup)
     rows = [bench_warp_sph(args.dp, args.smoothing_ratio, args.integrator, *bench, args.profile_steps)]

@@ -1,143 +1,233 @@
-"""Optional per-step corrections to the WCSPH pass of :mod:`warp_sph.kernels.wcsph`, as Warp kernels.
+"""Optional per-step corrections to the WCSPH pass of :mod:`warp_sph.kernels.wcsph`, as neighbour passes.
 
-    extrapolate_walls   Adami et al. (2012) wall particles, before each rates pass (``boundary_model: adami``)
-    shift_particles     particle shifting after each step (``solver.shifting``)
+    WALLS   Adami et al. (2012) wall particles, before each rates pass (``boundary_model: adami``)
+    SHIFT   particle shifting after each step (``solver.shifting``)
 
-They live in their own module so scenes that use neither never compile them (Warp compiles per module).
+Each is its own compiled kernel (see :mod:`warp_sph.kernels.neighbours`), so scenes that use neither never
+compile them.
 """
 
 import warp as wp
-from warp_sph.kernels.grid import CellGrid, min_image, query_range, row_segment
+from warp_sph.kernels.constants import (
+    Records,
+    SphConstants,
+    pack_records,
+    tait_density,
+    tait_pressure,
+    wrap_position,
+    xyz,
+)
+from warp_sph.kernels.neighbours import NeighbourPass
 from warp_sph.kernels.smoothing import kernel_dwdr, kernel_w
-from warp_sph.kernels.wcsph import SphParams, pack_records, tait_pressure, wrap_position, xyz
+
+# --- Adami walls ---------------------------------------------------------------------------------------
 
 
-@wp.kernel
-def extrapolate_walls(
-    g: CellGrid,
-    cell_start: wp.array[int],
-    reach: wp.array[float],
-    p: SphParams,
-    pos: wp.array[wp.vec4],
-    vel: wp.array[wp.vec4],
-    wall_velocity_out: wp.array[wp.vec3],
+@wp.struct
+class WallInputs:
+    """Attributes: body_acceleration: g + body force - the wall's acceleration [m/s^2] (walls at rest:
+    g + body force), the acceleration the fluid's pressure balances at the wall."""
+
+    body_acceleration: wp.vec3
+
+
+@wp.struct
+class WallOutputs:
+    """Attributes: wall_velocity: (n,) fictitious no-slip velocity of boundary particles [m/s]."""
+
+    wall_velocity: wp.array[wp.vec3]
+
+
+@wp.struct
+class WallParticle:
+    x: wp.vec3
+    active: bool
+    sum_w: float
+    sum_p: float
+    sum_rho_r: wp.vec3
+    sum_v: wp.vec3
+
+
+@wp.func
+def _walls_radius(consts: SphConstants, inputs: WallInputs):
+    return consts.kernel.support
+
+
+@wp.func
+def _walls_begin(i: int, consts: SphConstants, rec: Records, inputs: WallInputs):
+    ai = rec.x_rho[i]
+    q = WallParticle()
+    q.x = xyz(ai)
+    q.active = ai[3] <= 0.0
+    q.sum_w = 0.0
+    q.sum_p = 0.0
+    q.sum_rho_r = wp.vec3(0.0)
+    q.sum_v = wp.vec3(0.0)
+    return q
+
+
+@wp.func
+def _walls_pair(
+    q: WallParticle,
+    j: int,
+    aj: wp.vec4,
+    rij: wp.vec3,
+    r2: float,
+    consts: SphConstants,
+    rec: Records,
+    inputs: WallInputs,
+    outputs: WallOutputs,
 ):
-    """Generalised wall boundary (Adami, Hu & Adams 2012): boundary records from their fluid neighbours.
+    out = q
+    if aj[3] <= 0.0:
+        return out
+    w = kernel_w(consts.kernel, wp.sqrt(r2))
+    out.sum_w += w
+    out.sum_p += tait_pressure(consts, aj[3]) * w
+    out.sum_rho_r += (aj[3] * w) * rij
+    out.sum_v += xyz(rec.v_p[j]) * w
+    return out
 
-    For boundary particle w with fluid neighbours f (walls at rest, so the wall acceleration is zero):
-        p_w = max(0, (sum_f p_f W_wf + (g + f) . sum_f rho_f (x_w - x_f) W_wf) / sum_f W_wf)
-        rho_w = rho0 (p_w / B + 1)^(1/7)             (the Tait equation inverted)
-        v_w = -sum_f v_f W_wf / sum_f W_wf           (no slip: the velocity mirrors the fluid's at the wall)
-    (g gravity, f the body force). Boundary particles without fluid neighbours get p_w = 0 and v_w = 0.
-    The clamp p_w >= 0 keeps walls from pulling fluid (as the dynamic boundary's rho >= rho0). Rewrites
-    boundary records' density and pressure in place (their velocity stays zero: walls are at rest) and
-    writes v_w to ``wall_velocity_out``; it reads fluid records only, so the launch has no race.
-    """
-    i = wp.tid()
-    ai = pos[i]
-    if ai[3] > 0.0:
+
+@wp.func
+def _walls_finish(
+    i: int, q: WallParticle, consts: SphConstants, rec: Records, inputs: WallInputs, outputs: WallOutputs
+):
+    if not q.active:
         return
-    xi = xyz(ai)
-    support2 = p.kernel.support * p.kernel.support
-    sum_w = float(0.0)
-    sum_p = float(0.0)
-    sum_rho_r = wp.vec3(0.0)
-    sum_v = wp.vec3(0.0)
-    r_search = p.kernel.support + reach[0]
-    lo, hi = query_range(g, xi, r_search)
-    for cz in range(lo[2], hi[2] + 1):
-        for cy in range(lo[1], hi[1] + 1):
-            for seg in range(g.segments):
-                j0, j1 = row_segment(g, cell_start, xi, r_search, cy, cz, seg)
-                for j in range(j0, j1):
-                    aj = pos[j]
-                    if aj[3] <= 0.0:
-                        continue
-                    rij = min_image(g, xi - xyz(aj))
-                    r2 = wp.dot(rij, rij)
-                    if r2 >= support2:
-                        continue
-                    w = kernel_w(p.kernel, wp.sqrt(r2))
-                    sum_w += w
-                    sum_p += tait_pressure(p, aj[3]) * w
-                    sum_rho_r += (aj[3] * w) * rij
-                    sum_v += xyz(vel[j]) * w
     pw = float(0.0)
     vw = wp.vec3(0.0)
-    if sum_w > 0.0:
-        pw = wp.max(0.0, (sum_p + wp.dot(p.gravity + p.body_force, sum_rho_r)) / sum_w)
-        vw = -sum_v / sum_w
-    rho_w = p.rho0 * wp.pow(pw / p.b_tait + 1.0, 1.0 / 7.0)
-    a, b = pack_records(p, xi, wp.vec3(0.0), rho_w, False)
-    pos[i] = a
-    vel[i] = b
-    wall_velocity_out[i] = vw
+    if q.sum_w > 0.0:
+        pw = wp.max(0.0, (q.sum_p + wp.dot(inputs.body_acceleration, q.sum_rho_r)) / q.sum_w)
+        vw = -q.sum_v / q.sum_w
+    a, b = pack_records(consts, q.x, wp.vec3(0.0), tait_density(consts, pw), False)
+    rec.x_rho[i] = a
+    rec.v_p[i] = b
+    outputs.wall_velocity[i] = vw
 
 
-@wp.kernel
-def shift_particles(
-    g: CellGrid,
-    cell_start: wp.array[int],
-    p: SphParams,
-    pos: wp.array[wp.vec4],
-    vel: wp.array[wp.vec4],
-    dt: float,
-    x_out: wp.array[wp.vec3],
-    v_out: wp.array[wp.vec3],
+# Generalised wall boundary (Adami, Hu & Adams 2012): boundary records from their fluid neighbours.
+# For boundary particle w with fluid neighbours f (walls at rest, so the wall acceleration is zero):
+#     p_w = max(0, (sum_f p_f W_wf + (g + f) . sum_f rho_f (x_w - x_f) W_wf) / sum_f W_wf)
+#     rho_w = rho0 (p_w / B + 1)^(1/7)             (the Tait equation inverted)
+#     v_w = -sum_f v_f W_wf / sum_f W_wf           (no slip: the velocity mirrors the fluid's at the wall)
+# (g + f: ``inputs.body_acceleration``, gravity and the body force). Boundary particles without fluid
+# neighbours get p_w = 0 and v_w = 0.
+# The clamp p_w >= 0 keeps walls from pulling fluid (as the dynamic boundary's rho >= rho0). Rewrites
+# boundary records' density and pressure in place (their velocity stays zero: walls are at rest) and
+# writes v_w; it reads fluid records only, so the launch has no race.
+WALLS = NeighbourPass(
+    "extrapolate_walls", WallInputs, WallOutputs, _walls_radius, _walls_begin, _walls_pair, _walls_finish
+)
+
+
+# --- particle shifting ---------------------------------------------------------------------------------
+
+
+@wp.struct
+class ShiftInputs:
+    """Attributes: dt: the step just taken [s]."""
+
+    dt: float
+
+
+@wp.struct
+class ShiftOutputs:
+    """Attributes: x: (n,) positions after the step [m], shifted in place; v: (n,) velocities [m/s],
+    corrected in place (both in the records' cell order)."""
+
+    x: wp.array[wp.vec3]
+    v: wp.array[wp.vec3]
+
+
+@wp.struct
+class ShiftParticle:
+    x: wp.vec3
+    active: bool
+    v: wp.vec3
+    grad_v: wp.mat33
+    grad_c: wp.vec3
+    shift_sum: wp.vec3
+    div: float
+
+
+@wp.func
+def _shift_radius(consts: SphConstants, inputs: ShiftInputs):
+    return consts.kernel.support
+
+
+@wp.func
+def _shift_begin(i: int, consts: SphConstants, rec: Records, inputs: ShiftInputs):
+    ai = rec.x_rho[i]
+    q = ShiftParticle()
+    q.x = xyz(ai)
+    q.active = ai[3] > 0.0
+    q.v = xyz(rec.v_p[i])
+    q.grad_v = wp.mat33(0.0)
+    q.grad_c = wp.vec3(0.0)
+    q.shift_sum = wp.vec3(0.0)
+    q.div = 0.0
+    return q
+
+
+@wp.func
+def _shift_pair(
+    q: ShiftParticle,
+    j: int,
+    aj: wp.vec4,
+    rij: wp.vec3,
+    r2: float,
+    consts: SphConstants,
+    rec: Records,
+    inputs: ShiftInputs,
+    outputs: ShiftOutputs,
 ):
-    """Particle shifting (Fickian, as in delta+-SPH: Lind et al. 2012, Sun et al. 2017) after a step.
+    out = q
+    if r2 == 0.0:
+        return out
+    r = wp.sqrt(r2)
+    vol_j = consts.mass / wp.abs(aj[3])
+    grad = rij * (kernel_dwdr(consts.kernel, r) / r) * vol_j
+    s = kernel_w(consts.kernel, r) / consts.w_dp
+    s2 = s * s
+    out.grad_c += grad
+    out.shift_sum += (1.0 + 0.2 * s2 * s2) * grad
+    out.div += wp.dot(rij, grad)
+    out.grad_v += wp.outer(xyz(rec.v_p[j]) - q.v, grad)
+    return out
 
-    Moves fluid particle i down the gradient of particle concentration, evaluated at the step's start
-    (``pos``, the cell-ordered records the step's rates used; ``x_out`` is the new state in that order):
-        dr_i = -A h c0 dt sum_j (1 + 0.2 (W_ij / W(dp))^4) grad_i W_ij V_j
-    (A h c0 dt = CFL Ma (2h)^2 of Sun et al. with A = 4 Ma.) The (W_ij / W(dp))^4 term repels particles
-    closer than dp, which keeps them off the clumped lines that tensile instability draws.
-    Near a free surface (kernel divergence of position sum_j V_j r_ij . grad W_ij above -0.9 d, the
-    truncated support) only the component tangent to the surface is kept, so the fluid does not expand.
-    The shift is capped at 5 % of the support per step, so one bad step cannot throw a particle. The
-    velocity is carried to the new place to first order, v_i += (grad v)_i dr_i with
-    (grad v)_i = sum_j (v_j - v_i) (x) grad_i W_ij V_j; without it shifting diffuses momentum.
-    """
-    i = wp.tid()
-    ai = pos[i]
-    if ai[3] <= 0.0:
+
+@wp.func
+def _shift_finish(
+    i: int, q: ShiftParticle, consts: SphConstants, rec: Records, inputs: ShiftInputs, outputs: ShiftOutputs
+):
+    if not q.active:
         return
-    xi = xyz(ai)
-    vi = xyz(vel[i])
-    support2 = p.kernel.support * p.kernel.support
-    grad_v = wp.mat33(0.0)
-    grad_c = wp.vec3(0.0)
-    shift_sum = wp.vec3(0.0)
-    div = float(0.0)
-    lo, hi = query_range(g, xi, p.kernel.support)
-    for cz in range(lo[2], hi[2] + 1):
-        for cy in range(lo[1], hi[1] + 1):
-            for seg in range(g.segments):
-                j0, j1 = row_segment(g, cell_start, xi, p.kernel.support, cy, cz, seg)
-                for j in range(j0, j1):
-                    aj = pos[j]
-                    rij = min_image(g, xi - xyz(aj))
-                    r2 = wp.dot(rij, rij)
-                    if r2 >= support2 or r2 == 0.0:
-                        continue
-                    r = wp.sqrt(r2)
-                    vol_j = p.mass / wp.abs(aj[3])
-                    grad = rij * (kernel_dwdr(p.kernel, r) / r) * vol_j
-                    s = kernel_w(p.kernel, r) / p.w_dp
-                    s2 = s * s
-                    grad_c += grad
-                    shift_sum += (1.0 + 0.2 * s2 * s2) * grad
-                    div += wp.dot(rij, grad)
-                    grad_v += wp.outer(xyz(vel[j]) - vi, grad)
-    dr = -(p.shift * p.h * p.c0 * dt) * shift_sum
-    if div > -0.9 * float(p.dimensions):
+    dr = -(consts.shift * consts.half_support * consts.c0 * inputs.dt) * q.shift_sum
+    if q.div > -0.9 * float(consts.dimensions):
         # Free-surface region: drop the component along the surface normal (-grad C).
-        n = wp.normalize(grad_c)
+        n = wp.normalize(q.grad_c)
         dr = dr - wp.dot(dr, n) * n
-    cap = 0.05 * p.kernel.support
+    cap = 0.05 * consts.kernel.support
     length = wp.length(dr)
     if length > cap:
         dr = dr * (cap / length)
-    x_out[i] = wrap_position(p, x_out[i] + dr)
+    outputs.x[i] = wrap_position(consts, outputs.x[i] + dr)
     # The particle now samples the flow at its new place: v += (dr . grad) v, to first order.
-    v_out[i] = v_out[i] + grad_v * dr
+    outputs.v[i] = outputs.v[i] + q.grad_v * dr
+
+
+# Particle shifting (Fickian, as in delta+-SPH: Lind et al. 2012, Sun et al. 2017) after a step. Moves fluid
+# particle i down the gradient of particle concentration, evaluated at the step's start (``rec``, the
+# cell-ordered records the step's rates used; ``outputs.x`` is the new state in that order):
+#     dr_i = -A h c0 dt sum_j (1 + 0.2 (W_ij / W(dp))^4) grad_i W_ij V_j
+# (A h c0 dt = CFL Ma (2h)^2 of Sun et al. with A = 4 Ma.) The (W_ij / W(dp))^4 term repels particles closer
+# than dp, which keeps them off the clumped lines that tensile instability draws. Near a free surface (kernel
+# divergence of position sum_j V_j r_ij . grad W_ij above -0.9 d, the truncated support) only the component
+# tangent to the surface is kept, so the fluid does not expand. The shift is capped at 5 % of the support per
+# step, so one bad step cannot throw a particle. The velocity is carried to the new place to first order,
+# v_i += (grad v)_i dr_i with (grad v)_i = sum_j (v_j - v_i) (x) grad_i W_ij V_j; without it shifting
+# diffuses momentum.
+SHIFT = NeighbourPass(
+    "shift_particles", ShiftInputs, ShiftOutputs, _shift_radius, _shift_begin, _shift_pair, _shift_finish
+)

@@ -13,7 +13,7 @@ wp.init()
 
 DEVICES = ["cpu"] + (["cuda:0"] if wp.is_cuda_available() else [])
 REPO = pathlib.Path(__file__).resolve().parent.parent
-DATA = pathlib.Path(__file__).resolve().parent / "data"
+SCENES = REPO / "scenes"
 # Child processes print unbuffered, so progress lines reach a pipe as they happen.
 CLI_ENV = dict(os.environ, PYTHONUNBUFFERED="1")
 

@@ -76,8 +76,8 @@ def test_python_api(tmp_path):
     dt = sim.step()
     assert 0 < dt and sim.time == pytest.approx(dt) and sim.steps == 1
     frames = []
-    writer = OutputWriter(sim, tmp_path / "api", ["vtk"])
-    sim.run(0.02, on_frame=lambda s, k: (frames.append((k, s.time)), writer.write_frame(s, k)), fps=100)
+    writer = OutputWriter(tmp_path / "api", ["vtk"], sim.run_info())
+    sim.run(0.02, on_frame=lambda s, k: (frames.append((k, s.time)), writer.write_frame(s.time, s.fluid())), fps=100)
     writer.close(sim.summary())
     assert [k for k, _ in frames] == [1, 2] and frames[-1][1] == pytest.approx(0.02)
     assert sim.time == pytest.approx(0.02)
@@ -221,4 +221,5 @@ def test_every_subpackage_is_packaged():
     listed = set(tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
     found = {".".join(p.parent.relative_to(REPO).parts) for p in (REPO / "warp_sph").rglob("__init__.py")}
     found |= {"warp_sph.kernels"} if (REPO / "kernels" / "__init__.py").exists() else set()
+    found |= {"warp_sph.scenes"} if (REPO / "scenes" / "__init__.py").exists() else set()
     assert found == listed

@@ -53,11 +53,11 @@ def test_vtk_and_usd_read_back(tmp_path, dims):
     scene = tiny_scene(tmp_path, dims)
     sim = Simulation(scene, device="cpu")
     out = tmp_path / "out"
-    writer = OutputWriter(sim, out, ["vtk", "usd"])
+    writer = OutputWriter(out, ["vtk", "usd"], sim.run_info())
     written = {}
 
     def on_frame(s, k):
-        writer.write_frame(s, k)
+        writer.write_frame(s.time, s.fluid())
         written[k] = (s.time, s.fluid())
 
     sim.run(on_frame=on_frame)

@@ -96,24 +96,35 @@ def test_collapsing_time_step_stops_the_run(tmp_path):
 
 
 @pytest.mark.parametrize("integrator", ["symplectic", "verlet"])
-def test_zero_step_changes_nothing_and_half_step_rates_match(integrator, device, tmp_path):
-    """A step of dt = 0 must return the same particles (reordered by cell), and the symplectic half-step
-    evaluation, whose state then equals the start of the step, must give the same rates as the first one:
-    it reuses the first evaluation's cell list, particle kinds included."""
+def test_zero_step_changes_nothing(integrator, device, tmp_path):
+    """A step of dt = 0 must return the same particles (reordered by cell): sorting, packing and the
+    integrator's update must be exact identities at dt = 0."""
     data = _set(TINY, "solver", dict(TINY["solver"], integrator=integrator))
     sim = Simulation(load_scene(data, base_dir=tmp_path), device=device)
     sim.advance_to(0.01)
     before = {**{"f_" + k: v for k, v in sim.fluid().items()}, **{"b_" + k: v for k, v in sim.boundary().items()}}
-    solver = sim.solver
-    solver.steps_taken = 0  # Verlet: a first-order step, so dt = 0 keeps the velocity (not v^{n-1})
-    solver.step(sim.state, sim.state, 0.0)
-    half = (solver._dvdt.numpy().copy(), solver._drhodt.numpy().copy())
-    solver._rates(solver._sorted)
-    np.testing.assert_array_equal(half[0], solver._dvdt.numpy())
-    np.testing.assert_array_equal(half[1], solver._drhodt.numpy())
+    scheme = sim.scheme
+    scheme.steps_taken = 0  # Verlet: a first-order step, so dt = 0 keeps the velocity (not v^{n-1})
+    scheme.step(sim.state, sim.state, 0.0)
     after = {**{"f_" + k: v for k, v in sim.fluid().items()}, **{"b_" + k: v for k, v in sim.boundary().items()}}
     for k in ("f_position", "f_velocity", "b_position", "b_velocity", "b_density"):
         np.testing.assert_array_equal(before[k], after[k], err_msg=k)
+
+
+def test_symplectic_half_step_reuses_the_cell_list(device, tmp_path):
+    """The symplectic half-step evaluation runs on the cell list built at t, searched farther by the
+    half-step's largest displacement. At dt = 0 the half-step state equals the step's start, so its rates
+    must equal a fresh evaluation of the start (particle kinds and neighbours included)."""
+    sim = Simulation(load_scene(TINY, base_dir=tmp_path), device=device)
+    sim.advance_to(0.01)
+    scheme = sim.scheme
+    scheme.step(sim.state, sim.state, 0.0)
+    half = (scheme.dvdt.numpy().copy(), scheme.drhodt.numpy().copy())  # the half-step pass ran last
+    scheme.sort(sim.state)
+    scheme.rates(scheme.sorted.rec)
+    np.testing.assert_array_equal(half[0], scheme.dvdt.numpy())
+    np.testing.assert_array_equal(half[1], scheme.drhodt.numpy())
+    assert np.abs(half[0]).max() > 0.0
 
 
 def test_background_pressure_moves_nothing_at_rest(device, tmp_path):

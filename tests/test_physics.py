@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from tests.conftest import DATA
-from warp_sph.references import poiseuille_series
+from tests.conftest import SCENES
+from warp_sph.references import load_csv, poiseuille_series
 from warp_sph.scene import load_scene
 from warp_sph.simulation import Simulation
 
@@ -66,7 +66,7 @@ def test_still_water_stays_still_and_hydrostatic(device):
 
 
 def _martin_moyce_front():
-    return np.loadtxt(DATA / "martin_moyce_1952_front_n2_2.csv", delimiter=",", comments="#", skiprows=4)
+    return load_csv("martin_moyce_1952_front_n2_2.csv")
 
 
 def test_dam_break_front_against_martin_moyce(device):
@@ -78,7 +78,7 @@ def test_dam_break_front_against_martin_moyce(device):
     -2 % to +16 % at dp = a/20. Assert the lead stays within [-5 %, +20 %] and, the quantity the lag does
     not affect, the mean front speed dZ/dT over 1.4 <= T <= 2.5 within 10 % of the experiment's.
     """
-    scene = load_scene(DATA.parent.parent / "scenes" / "dam_break_2d.yaml")
+    scene = load_scene(SCENES / "dam_break_2d.yaml")
     a = 0.05715
     scene.particle_spacing = a / 20
     ref = _martin_moyce_front()
@@ -146,7 +146,7 @@ def test_poiseuille_flow_against_series_solution(device):
     steady state (t = 1 s; v_max = 1.008 v0). Bounds: the issue's targets, 2 %, 2 %, 1 %. Particles must
     stay in the periodic domain.
     """
-    scene = load_scene(DATA.parent.parent / "scenes" / "poiseuille_2d.yaml")
+    scene = load_scene(SCENES / "poiseuille_2d.yaml")
     length, force, nu = 1e-3, 2e-4, 1e-6
     v0 = force * length**2 / (8 * nu)
     sim = Simulation(scene, device=device)

@@ -17,8 +17,8 @@ def run_dir(request, tmp_path_factory):
     """A tiny collapsing column written as VTK frames at 0, 0.01 and 0.02 s."""
     tmp = tmp_path_factory.mktemp(f"run{request.param}d")
     sim = Simulation(tiny_scene(tmp, request.param), device="cpu")
-    writer = OutputWriter(sim, tmp / "out", ["vtk"])
-    sim.run(on_frame=writer.write_frame)
+    writer = OutputWriter(tmp / "out", ["vtk"], sim.run_info())
+    sim.run(on_frame=lambda s, k: writer.write_frame(s.time, s.fluid()))
     writer.close(sim.summary())
     return tmp / "out", request.param
 
@@ -114,8 +114,8 @@ def test_render_reads_the_usd_stage_like_the_vtk_series(tmp_path):
     pics = {}
     for fmt in ("vtk", "usd"):
         sim = Simulation(tiny_scene(tmp_path / fmt, 2), device="cpu")
-        writer = OutputWriter(sim, tmp_path / fmt / "out", [fmt])
-        sim.run(on_frame=writer.write_frame)
+        writer = OutputWriter(tmp_path / fmt / "out", [fmt], sim.run_info())
+        sim.run(on_frame=lambda s, k, w=writer: w.write_frame(s.time, s.fluid()))
         writer.close(sim.summary())
         assert (
             render_main(
@@ -158,11 +158,11 @@ def test_exporters_stream_memory_stays_flat(tmp_path):
         device="cpu",
     )
     assert sim.n_fluid == 20000
-    writer = OutputWriter(sim, tmp_path / "out", ["vtk", "usd"])
+    writer = OutputWriter(tmp_path / "out", ["vtk", "usd"], sim.run_info())
     rss = {}
     for k in range(200):
         sim.time = k / 100.0
-        writer.write_frame(sim, k)
+        writer.write_frame(sim.time, sim.fluid())
         if k in (50, 199):
             rss[k] = _rss_mib()
     writer.close(sim.summary())

@@ -38,3 +38,47 @@ def test_validate_convergence_tabulates_three_resolutions(tmp_path, capsys):
     # A resolution the case's geometry cannot take is refused with the scene's message, not a traceback.
     assert main(["taylor_green_2d", "--device", "cpu", "--resolution", "5", "--out", str(tmp_path)]) == 2
     assert "period" in capsys.readouterr().err
+
+
+def test_installed_package_validates_from_any_directory(tmp_path):
+    """A plain (non-editable) install carries the scenes and reference data it needs: `validate` runs from an
+    unrelated directory with only the installed package on the path (the checkout is not importable there)."""
+    import subprocess
+    import sys
+
+    from tests.conftest import CLI_ENV, REPO
+
+    site = tmp_path / "site"
+    r = subprocess.run(
+        [sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--target", str(site), str(REPO)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert r.returncode == 0, r.stderr
+    assert (site / "warp_sph" / "scenes" / "dam_break_2d.yaml").exists()
+    assert (site / "warp_sph" / "data" / "martin_moyce_1952_front_n2_2.csv").exists()
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    env = dict(CLI_ENV, PYTHONPATH=str(site))
+    r = subprocess.run(
+        [sys.executable, "-m", "warp_sph", "validate", "dam_break_2d", "--resolution", "4", "--device", "cpu"],
+        capture_output=True,
+        text=True,
+        cwd=work,
+        env=env,
+        timeout=600,
+    )
+    assert "front Z(T)" in r.stdout and r.returncode in (0, 1), r.stdout + r.stderr
+    assert "Traceback" not in r.stderr
+    assert (
+        str(site)
+        in subprocess.run(
+            [sys.executable, "-c", "import warp_sph; print(warp_sph.__file__)"],
+            capture_output=True,
+            text=True,
+            cwd=work,
+            env=env,
+        ).stdout
+    )
+    assert (work / "validation" / "dam_break_2d" / "dam_break_2d_4.csv").exists()

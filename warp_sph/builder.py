@@ -8,70 +8,12 @@ outside each inside face, so fluid that fills a tank meets its walls at the spac
 """
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
+from warp_sph.model import GAMMA, Model
 from warp_sph.scene import Scene, SceneError
 from warp_sph.smoothing import KERNELS
-
-GAMMA = 7.0  # Tait exponent for water (Batchelor 1967; Monaghan 1994)
-
-
-@dataclass
-class Model:
-    """Particles and constants of one scene, in NumPy, ready to upload.
-
-    Attributes:
-        positions: (n, 3) float32 initial positions [m]; z = 0 in 2D. Fluid first.
-        velocities: (n, 3) float32 initial velocities [m/s].
-        densities: (n,) float32 initial densities [kg/m^3] (hydrostatic).
-        n_fluid: Number of fluid particles.
-        dimensions: 2 or 3.
-        dp: Particle spacing [m].
-        h: Smoothing length [m].
-        support: Kernel support radius [m].
-        mass: Particle mass rho0 dp^d [kg].
-        rho0: Reference density [kg/m^3].
-        c0: Reference speed of sound [m/s].
-        b_tait: Tait stiffness rho0 c0^2 / gamma [Pa].
-        gravity: Gravity as a 3-vector [m/s^2].
-        body_force: Any other constant acceleration, 3-vector [m/s^2].
-        period: Domain length along each periodic axis, 0 along the others (3-vector) [m].
-        up_axis: Index of the axis against gravity (last axis when there is no gravity).
-        domain_min: Lower corner of the fluid's domain, 3-vector [m] (unused axes unbounded).
-        domain_max: Upper corner [m].
-        fluid_height: Highest fluid column H used for c0 [m].
-    """
-
-    positions: np.ndarray
-    velocities: np.ndarray
-    densities: np.ndarray
-    n_fluid: int
-    dimensions: int
-    dp: float
-    h: float
-    support: float
-    mass: float
-    rho0: float
-    c0: float
-    b_tait: float
-    gravity: np.ndarray
-    up_axis: int
-    domain_min: np.ndarray
-    domain_max: np.ndarray
-    fluid_height: float
-    body_force: np.ndarray = None
-    period: np.ndarray = None
-
-    @property
-    def n_boundary(self) -> int:
-        return len(self.positions) - self.n_fluid
-
-    def hydrostatic_density(self, depth):
-        """rho(depth) = rho0 (1 + rho0 |g| depth / B)^(1/gamma): the Tait density of still water [kg/m^3]."""
-        g = float(np.linalg.norm(self.gravity))
-        return self.rho0 * (1.0 + self.rho0 * g * np.maximum(depth, 0.0) / self.b_tait) ** (1.0 / GAMMA)
 
 
 def _fit(lo, hi, dp):
@@ -190,6 +132,79 @@ def _up_axis(scene: Scene) -> int:
     return int(np.argmax(np.abs(g)))
 
 
+# Peak memory per particle while building and running, measured on the CPU (float64 lattices and the
+# wall-clash search while building; the state, sorted records, rates and cell list while running).
+HOST_BYTES_PER_PARTICLE = 400
+DEVICE_BYTES_PER_PARTICLE = 200
+
+
+def _layers(scene: Scene, dp: float) -> int:
+    info = KERNELS[scene.solver.kernel]
+    ratio = info.default_ratio if scene.solver.smoothing_ratio == "auto" else scene.solver.smoothing_ratio
+    return max(1, math.ceil(info.support * ratio - 1e-6))
+
+
+def estimate_particles(scene: Scene) -> int:
+    """An upper bound on the particle count of a scene, from its blocks' sizes alone (nothing allocated)."""
+    dp = scene.particle_spacing
+    layers_auto = _layers(scene, dp)
+    total = 0
+    for blk in scene.fluid_blocks:
+        total += math.prod(max(1, round((hi - lo) / dp)) for lo, hi in zip(blk.min, blk.max, strict=True))
+    for b in scene.boundaries:
+        layers = layers_auto if b.layers == "auto" else b.layers
+        n_in = [max(1, round((hi - lo) / dp)) for lo, hi in zip(b.min, b.max, strict=True)]
+        if b.type == "tank":
+            total += math.prod(n + 2 * layers for n in n_in) - math.prod(n_in)
+        else:
+            total += math.prod(n_in) - math.prod(max(0, n - 2 * layers) for n in n_in)
+    return total
+
+
+def available_memory(device) -> tuple:
+    """(host bytes available, device bytes available or None for the CPU)."""
+    import os
+
+    host = None
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    host = int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    if host is None:
+        host = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    dev = getattr(device, "free_memory", None) if getattr(device, "is_cuda", False) else None
+    return host, dev
+
+
+def check_size(scene: Scene, device) -> int:
+    """Refuses a scene whose particles cannot fit in memory, before anything is allocated.
+
+    Returns:
+        The estimated particle count.
+
+    Raises:
+        SceneError: naming ``particle_spacing``, the estimate and the memory available.
+    """
+    n = estimate_particles(scene)
+    host, dev = available_memory(device)
+    need_host = n * (HOST_BYTES_PER_PARTICLE + (DEVICE_BYTES_PER_PARTICLE if dev is None else 0))
+    gib = 2.0**30
+    where, need, have = "this machine", need_host, host
+    if dev is not None and n * DEVICE_BYTES_PER_PARTICLE > dev:
+        where, need, have = f"device {device}", n * DEVICE_BYTES_PER_PARTICLE, dev
+    if need > have:
+        raise SceneError(
+            "particle_spacing",
+            f"{scene.particle_spacing!r} m gives about {n:.3g} particles, which need about {need / gib:.3g} GiB; "
+            f"{where} has {have / gib:.3g} GiB available: use a larger spacing",
+            scene.source,
+        )
+    return n
+
+
 def build(scene: Scene) -> Model:
     """Generates the particles of a validated scene and derives the solver constants.
 
@@ -202,7 +217,7 @@ def build(scene: Scene) -> Model:
     ratio = info.default_ratio if scene.solver.smoothing_ratio == "auto" else scene.solver.smoothing_ratio
     h = ratio * dp
     support = info.support * h
-    layers_auto = max(1, math.ceil(support / dp - 1e-6))
+    layers_auto = _layers(scene, dp)
     up = _up_axis(scene)
     g = np.array(scene.gravity, dtype=np.float64)
     rho0 = scene.material.density
@@ -240,8 +255,10 @@ def build(scene: Scene) -> Model:
     if scene.solver.sound_speed == "auto":
         vmax = float(np.max(np.linalg.norm(vel, axis=1))) if len(vel) else 0.0
         c0 = 10.0 * max(math.sqrt(gmag * fluid_height), vmax)
+        c0_reason = f"auto: 10 max(sqrt(g H), |v0|) with H = {fluid_height:.4g} m, |v0| = {vmax:.4g} m/s"
     else:
         c0 = float(scene.solver.sound_speed)
+        c0_reason = "solver.sound_speed"
     b_tait = rho0 * c0 * c0 / GAMMA
 
     def pad(a, fill=0.0):
@@ -258,9 +275,9 @@ def build(scene: Scene) -> Model:
     dmin[:d] = scene.domain.min
     dmax[:d] = scene.domain.max
     model = Model(
-        positions=np.concatenate([pad(fluid), pad(bnd)]).astype(np.float32),
-        velocities=np.concatenate([pad(vel), np.zeros((len(bnd), 3))]).astype(np.float32),
-        densities=np.zeros(len(fluid) + len(bnd), dtype=np.float32),
+        x=np.concatenate([pad(fluid), pad(bnd)]).astype(np.float32),
+        v=np.concatenate([pad(vel), np.zeros((len(bnd), 3))]).astype(np.float32),
+        rho=np.zeros(len(fluid) + len(bnd), dtype=np.float32),
         n_fluid=len(fluid),
         dimensions=d,
         dp=dp,
@@ -277,6 +294,7 @@ def build(scene: Scene) -> Model:
         fluid_height=fluid_height,
         body_force=f3,
         period=np.array([dmax[a] - dmin[a] if "xyz"[a] in scene.periodic else 0.0 for a in range(3)]),
+        c0_reason=c0_reason,
     )
     # Hydrostatic start: a fluid particle's depth below its block's top; a wall particle's depth below the
     # top of the fluid above it (blocks whose horizontal extent, widened by the support, covers it).
@@ -295,5 +313,5 @@ def build(scene: Scene) -> Model:
         )
         depth_b = np.where(cover, np.maximum(depth_b, hi[up] - bnd[:, up]), depth_b)
     rho_b = np.where(depth_b > 0.0, model.hydrostatic_density(depth_b), rho0)
-    model.densities = np.concatenate([rho_f, rho_b]).astype(np.float32)
+    model.rho = np.concatenate([rho_f, rho_b]).astype(np.float32)
     return model

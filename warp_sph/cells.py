@@ -11,7 +11,7 @@ import math
 import numpy as np
 import warp as wp
 
-from warp_sph.kernels import wcsph as kw
+from warp_sph.kernels import neighbours as kn
 from warp_sph.kernels.grid import CellGrid
 
 # Cells per particle allowed before a coarser grid is chosen, and before the domain is refused as too empty.
@@ -31,6 +31,8 @@ class CellList:
         device: Warp device.
         period: Period per axis (3-vector) [m], 0 for a non-periodic axis; a periodic axis's grid starts at
             ``lower`` and spans one period.
+        cells_per_support: Force k (1, 2 or 3) instead of choosing it by the memory budget (tests use this to
+            run the neighbour loop on every grid it can get).
 
     Attributes:
         grid: The :class:`~warp_sph.kernels.grid.CellGrid` passed to the kernels.
@@ -41,7 +43,7 @@ class CellList:
         cells_per_support: k.
     """
 
-    def __init__(self, lower, upper, support, n, dimensions, device, period=None):
+    def __init__(self, lower, upper, support, n, dimensions, device, period=None, cells_per_support=None):
         period = np.zeros(3) if period is None else np.asarray(period, dtype=np.float64)
         periodic = period > 0.0
         # A periodic axis spans exactly one period from `lower`; the others get a margin of one support.
@@ -49,7 +51,7 @@ class CellList:
         upper = np.where(periodic, lower + period, np.asarray(upper, dtype=np.float64) + support)
         span = upper - lower
         budget = max(_CELLS_PER_PARTICLE * n, 4096)
-        for k in (3, 2, 1):
+        for k in (3, 2, 1) if cells_per_support is None else (int(cells_per_support),):
             width = support / k
             dims = [
                 max(1, math.floor(span[a] / width)) if periodic[a] else max(1, math.ceil(span[a] / width))
@@ -100,7 +102,7 @@ class CellList:
         """Bins ``positions`` (n,) and sorts them by cell (stable, so deterministic)."""
         self._count.zero_()
         wp.launch(
-            kw.bin_particles,
+            kn.bin_particles,
             self.n,
             inputs=[self.grid, positions],
             outputs=[self._keys, self._values, self._count],
@@ -113,3 +115,33 @@ class CellList:
     def nbytes(self) -> int:
         """Device memory held [bytes]."""
         return 4 * (4 * self.n + 2 * (self.n_cells + 1))
+
+
+def list_neighbours(cells: CellList, x: wp.array, radius: float, width: int = 128):
+    """Neighbours within ``radius`` of every particle, by the neighbour loop every pass runs.
+
+    Args:
+        cells: A cell list built from these positions.
+        x: (n,) vec3 positions in the cell list's sorted order [m].
+        radius: Query radius [m].
+        width: Neighbour indices kept per particle.
+
+    Returns:
+        ``(count, index)``: (n,) neighbour counts (self excluded) and (n, width) indices into the sorted order
+        (-1 past the count).
+    """
+    from warp_sph.kernels import constants as kc
+
+    n, device = cells.n, cells.device
+    x_np = x.numpy()
+    rec = kc.Records()
+    rec.x_rho = wp.array(np.concatenate([x_np, np.ones((n, 1), np.float32)], axis=1), dtype=wp.vec4, device=device)
+    rec.v_p = rec.x_rho
+    inputs = kn.ListInputs()
+    inputs.radius = float(radius)
+    outputs = kn.ListOutputs()
+    outputs.count = wp.zeros(n, dtype=int, device=device)
+    outputs.index = wp.full((n, width), -1, dtype=int, device=device)
+    reach = wp.zeros(1, dtype=float, device=device)
+    kn.launch(kn.LIST_NEIGHBOURS, cells, reach, kc.SphConstants(), rec, inputs, outputs, device)
+    return outputs.count.numpy(), outputs.index.numpy()

@@ -1,5 +1,6 @@
-"""Command line: ``python -m warp_sph SCENE.yaml [--device cpu|cuda:0] [--out DIR] [--end-time T] [--format ...]``
-and ``python -m warp_sph render OUTPUT_DIR ...`` (see :mod:`warp_sph.render`).
+"""Command line: ``python -m warp_sph SCENE.yaml [--device cpu|cuda:0] [--out DIR] [--end-time T] [--format ...]``,
+``python -m warp_sph render OUTPUT_DIR ...`` (see :mod:`warp_sph.render`) and
+``python -m warp_sph validate CASE ...`` (see :mod:`warp_sph.validate`).
 
 Exit status: 0 done, 1 the simulation failed (frames written so far stay valid), 2 invalid input,
 130 interrupted (Ctrl-C; frames written so far stay valid).
@@ -9,23 +10,50 @@ import argparse
 import sys
 import time
 
+from warp_sph import registry
 from warp_sph.scene import SceneError, load_scene
 from warp_sph.schema import describe
 
-FORMAT_CHOICES = {"vtk": ["vtk"], "usd": ["usd"], "both": ["vtk", "usd"]}
+COMMANDS = """other commands:
+  python -m warp_sph render OUTPUT_DIR [...]   render a run's frames to PNG, GIF or MP4 (render --help)
+  python -m warp_sph validate CASE [...]       run a validation case against its reference (validate --help)
+"""
+
+
+def _sig(x: float) -> str:
+    """A rate with three significant digits (0.49 stays 0.49, 12345 becomes 1.23e+04)."""
+    return f"{x:.3g}"
+
+
+def parse_formats(value: str) -> list:
+    """``--format``: exporter names separated by commas (``both`` = vtk,usd)."""
+    names = ["vtk", "usd"] if value == "both" else [v.strip() for v in value.split(",") if v.strip()]
+    bad = [n for n in names if n not in registry.EXPORTERS]
+    if bad or not names:
+        raise SceneError(
+            "--format",
+            f"unknown format {value!r} (valid: {', '.join(registry.EXPORTERS)}, both, or a comma list)",
+            "command line",
+        )
+    return names
 
 
 def _parser():
     p = argparse.ArgumentParser(
         prog="python -m warp_sph",
-        description="Run a weakly-compressible SPH scene and write VTK/USD frames.",
+        description="Run an SPH scene and write its frames (VTK, USD).",
+        epilog=COMMANDS,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("scene", nargs="?", help="scene file (YAML)")
     p.add_argument("--device", help="Warp device, e.g. cpu or cuda:0 (default: the GPU if there is one)")
     p.add_argument("--out", help="output directory (default: the scene's output.directory)")
     p.add_argument("--end-time", type=float, help="simulated time to reach [s] (default: the scene's time.end)")
-    p.add_argument("--format", choices=sorted(FORMAT_CHOICES), help="exporters, overriding output.formats")
+    p.add_argument(
+        "--format", help=f"exporters, overriding output.formats: {', '.join(registry.EXPORTERS)}, both, or a comma list"
+    )
     p.add_argument("--quiet", action="store_true", help="print only the summary")
+    p.add_argument("--verbose", action="store_true", help="also show Warp's own messages (banner, module loads)")
     p.add_argument("--check", action="store_true", help="validate and build the particles, print what would run, stop")
     p.add_argument(
         "--checkpoint-every",
@@ -47,6 +75,12 @@ class Progress:
         self.start = time.perf_counter()
         self.last_print = -1e9
 
+    @staticmethod
+    def extra(sim) -> str:
+        """The scheme's own numbers (e.g. iterations per step), if any."""
+        stats = sim.scheme.stats()
+        return "".join(f"  {k} {v:.3g}" if isinstance(v, float) else f"  {k} {v}" for k, v in stats.items())
+
     def __call__(self, sim, frame: int):
         now = time.perf_counter()
         if self.quiet or (now - self.last_print < 1.0 and frame < self.n_frames):
@@ -60,7 +94,7 @@ class Progress:
         n = sim.n_fluid + sim.n_boundary
         print(
             f"frame {frame:4d}/{self.n_frames}  t = {sim.time:.4f}/{self.end:g} s  particles {n}  "
-            f"steps {sim.steps} ({rate:.0f}/s)  ETA {eta_s}",
+            f"steps {sim.steps} ({_sig(rate)}/s)  ETA {eta_s}{self.extra(sim)}",
             file=self.stream,
             flush=True,
         )
@@ -91,6 +125,8 @@ def main(argv=None) -> int:
             raise SceneError("--end-time", f"must be > 0 s, got {args.end_time!r}", args.scene or "command line")
         if args.checkpoint_every is not None:
             _checkpoint_frames(args.checkpoint_every, 1.0)
+        if args.format is not None:
+            parse_formats(args.format)
     except SceneError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -122,8 +158,9 @@ def run(scene, args) -> int:
 
     from warp_sph import checkpoint
     from warp_sph.io.output import OutputWriter, resolve_directory
-    from warp_sph.simulation import Simulation, SimulationError, default_device
+    from warp_sph.simulation import Simulation, SimulationError, default_device, init_warp
 
+    init_warp(verbose=args.verbose)
     device = args.device or default_device()
     try:
         if args.resume:
@@ -146,7 +183,7 @@ def run(scene, args) -> int:
         return 2
     if args.end_time is not None:
         scene.time.end = float(args.end_time)
-    formats = FORMAT_CHOICES[args.format] if args.format else scene.output.formats
+    formats = parse_formats(args.format) if args.format else scene.output.formats
     out_dir = resolve_directory(scene, args.resume or args.out)
     every = _checkpoint_frames(args.checkpoint_every, scene.output.fps) if args.checkpoint_every else None
     if args.check:
@@ -163,15 +200,18 @@ def run(scene, args) -> int:
         return 0
     end = scene.time.end
     n_frames = int(math.floor(end * scene.output.fps + 1e-9))
+    if n_frames < end * scene.output.fps * (1.0 - 1e-12):
+        n_frames += 1  # the final state, between two frame times, is written as the last frame
     if not args.quiet:
         print(
             f"warp_sph: {scene.name} on {sim.device} ({sim.device.name}): {sim.n_fluid} fluid + {sim.n_boundary} "
             f"boundary particles, dp = {sim.model.dp:g} m, h = {sim.model.h:g} m, c0 = {sim.model.c0:.3g} m/s, "
-            f"first dt = {sim.dt:.3g} s; writing {', '.join(formats) or 'nothing'} to {out_dir}",
+            f"first dt = {sim.dt:.3g} s ({sim.model.c0_reason}); writing {', '.join(formats) or 'nothing'} to "
+            f"{out_dir}",
             flush=True,
         )
     try:
-        writer = OutputWriter(sim, out_dir, formats, resume=bool(args.resume))
+        writer = OutputWriter(out_dir, formats, sim.run_info(resume=bool(args.resume)))
     except OSError as err:
         print(f"error: cannot write to output directory {out_dir}: {err}", file=sys.stderr)
         return 2
@@ -183,9 +223,10 @@ def run(scene, args) -> int:
         probes = ProbeWriter(sim, out_dir, resume=bool(args.resume))
 
     def on_frame(s, k):
-        writer.write_frame(s, k)
+        writer.write_frame(s.time, s.fluid())
         if every and k > 0 and k % every == 0:
-            writer.checkpoint(s, k)
+            writer.save()
+            checkpoint.save(s, out_dir, k)
         progress(s, k)
 
     status, reason = 0, "finished"
@@ -207,7 +248,7 @@ def run(scene, args) -> int:
     rate = sim.steps * (sim.n_fluid + sim.n_boundary) / sim.wall_time if sim.wall_time > 0 else 0.0
     print(
         f"{scene.name} {reason}: {sim.time:.6g} s simulated in {sim.steps} steps and {sim.wall_time:.1f} s of wall "
-        f"time on {sim.device} ({sim.steps / max(sim.wall_time, 1e-9):.0f} steps/s, {rate:.3g} particle-steps/s); "
+        f"time on {sim.device} ({_sig(sim.steps / max(sim.wall_time, 1e-9))} steps/s, {rate:.3g} particle-steps/s); "
         f"{sim.n_fluid} fluid and {sim.n_boundary} boundary particles; {writer.frames} frame(s) written to "
         f"{out_dir}."
     )

@@ -1,8 +1,32 @@
-"""Analytic reference solutions used by the validation cases and their tests."""
+"""Reference data and analytic solutions used by the validation cases and their tests.
 
+The data files and the shipped scenes are package data, so an installed warp_sph finds them from any
+directory (``pip install .`` then ``python -m warp_sph validate CASE``).
+"""
+
+import importlib.resources
 import math
+import pathlib
 
 import numpy as np
+
+
+def data_file(name: str) -> pathlib.Path:
+    """Path of a shipped reference file (``warp_sph/data/NAME``)."""
+    return pathlib.Path(str(importlib.resources.files("warp_sph") / "data" / name))
+
+
+def scene_file(name: str) -> pathlib.Path:
+    """Path of a shipped scene (``scenes/NAME.yaml``, installed as ``warp_sph.scenes``)."""
+    return pathlib.Path(str(importlib.resources.files("warp_sph.scenes") / f"{name}.yaml"))
+
+
+def load_csv(name: str) -> np.ndarray:
+    """A shipped reference table as floats (comment lines start with #, then one header line)."""
+    path = data_file(name)
+    with open(path, encoding="utf-8") as f:
+        lines = [line for line in f if not line.startswith("#")]
+    return np.loadtxt(lines[1:], delimiter=",", ndmin=2)
 
 
 def poiseuille_series(y, t, force, nu, length, terms=50):

@@ -7,6 +7,7 @@ reference, so they cannot drift apart.
 from dataclasses import dataclass, field
 from typing import Any
 
+from warp_sph.registry import EXPORTERS, SCHEMES
 from warp_sph.smoothing import DEFAULT_KERNEL, KERNELS
 
 REQUIRED = object()
@@ -26,7 +27,8 @@ class Key:
         low: Smallest allowed value (numbers), or None.
         high: Largest allowed value, or None.
         low_open: True if ``low`` itself is not allowed.
-        choices: Allowed names for ``choice`` and ``choices``.
+        choices: Allowed names for ``choice`` and ``choices`` (a registry dict is read live, so names
+            registered later are valid too).
         auto: True if the string ``auto`` is accepted (the solver then derives the value).
         keys: Sub-keys of ``section`` and ``blocks``.
         variants: For ``variants``: type name -> sub-keys.
@@ -48,7 +50,6 @@ class Key:
 
 
 KERNEL_NAMES = tuple(KERNELS)
-FORMATS = ("vtk", "usd")
 
 _BOUNDARY_COMMON = {
     "min": Key("vector", "lower corner of the inside (tank) or of the solid (box)", unit="m"),
@@ -102,6 +103,7 @@ SCENE = Key(
             "numerical method",
             default={},
             keys={
+                "scheme": Key("choice", "time-stepping scheme", default="wcsph", choices=SCHEMES),
                 "kernel": Key("choice", "smoothing kernel", default=DEFAULT_KERNEL, choices=KERNEL_NAMES),
                 "smoothing_ratio": Key(
                     "float",
@@ -264,7 +266,7 @@ SCENE = Key(
                 "fps": Key(
                     "float", "frames written per simulated second", default=50.0, unit="1/s", low=0.0, low_open=True
                 ),
-                "formats": Key("choices", "exporters to run", default=["vtk", "usd"], choices=FORMATS, min_items=0),
+                "formats": Key("choices", "exporters to run", default=["vtk", "usd"], choices=EXPORTERS, min_items=0),
                 "probe_fps": Key(
                     "float",
                     "probe samples per simulated second (auto: 10 per frame)",

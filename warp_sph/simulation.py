@@ -6,9 +6,9 @@ import time as _time
 import numpy as np
 import warp as wp
 
-from warp_sph.builder import build
+from warp_sph import registry
+from warp_sph.builder import build, check_size
 from warp_sph.scene import Scene, SceneError, load_scene
-from warp_sph.solver import Solver
 
 # Steps between two blow-up checks; frames are always checked before they are written.
 CHECK_INTERVAL = 25
@@ -18,13 +18,39 @@ class SimulationError(RuntimeError):
     """The run became unphysical (non-finite values, fluid leaving the domain, a collapsing time step)."""
 
 
+def init_warp(verbose: bool = False):
+    """Initialises Warp. Unless ``verbose``, its banner, module-load lines and the CUDA driver warning that a
+    machine without a GPU prints are kept off the terminal (only warnings and errors of Warp's log remain)."""
+    if getattr(init_warp, "done", False):
+        return
+    wp.config.log_level = wp.LOG_INFO if verbose else wp.LOG_WARNING
+    if verbose:
+        wp.init()
+    else:
+        import os
+        import sys
+
+        # The driver warning comes from native code on file descriptor 2: silence it for init only.
+        sys.stderr.flush()
+        saved = os.dup(2)
+        try:
+            with open(os.devnull, "w") as null:
+                os.dup2(null.fileno(), 2)
+                wp.init()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+    init_warp.done = True
+
+
 def default_device() -> str:
     """``cuda:0`` when Warp sees a GPU, else ``cpu``."""
+    init_warp()
     return "cuda:0" if wp.is_cuda_available() else "cpu"
 
 
 class Simulation:
-    """A WCSPH simulation of one scene on one device.
+    """A simulation of one scene on one device, by the scheme the scene names (``solver.scheme``).
 
     Args:
         scene: A :class:`~warp_sph.scene.Scene`, a path to a YAML file, or a scene dict.
@@ -37,22 +63,23 @@ class Simulation:
     """
 
     def __init__(self, scene, device=None):
-        wp.config.quiet = True
-        wp.init()
+        init_warp()
         self.scene = scene if isinstance(scene, Scene) else load_scene(scene)
         self.device = wp.get_device(device or default_device())
+        check_size(self.scene, self.device)  # before any allocation: refuse what cannot fit
         self.model = build(self.scene)
+        scheme = registry.resolve(registry.SCHEMES, self.scene.solver.scheme)
         try:
-            self.solver = Solver(self.model, self.scene.solver, self.scene.material.viscosity, self.device)
+            self.scheme = scheme(self.model, self.scene, self.device)
         except ValueError as err:  # the cell grid refuses a domain it cannot cover within bounded memory
             raise SceneError("domain", str(err), self.scene.source) from None
-        # One state, advanced in place: the solver's sorted scratch holds the previous values.
-        self.state = self.solver.new_state()
-        self.state.upload(self.model.positions, self.model.velocities, self.model.densities)
+        # One state, advanced in place: the scheme's sorted scratch holds the previous values.
+        self.state = self.scheme.new_state()
+        self.state.upload(self.model.x, self.model.v, self.model.rho)
         self.time = 0.0
         self.steps = 0
-        self.solver.prepare(self.state)
-        self.dt = self.solver.stable_dt()
+        self.scheme.prepare(self.state)
+        self.dt = self.scheme.stable_dt()
         self.wall_time = 0.0
         self.resumed_frame = None
 
@@ -67,16 +94,13 @@ class Simulation:
         scene = load_scene(meta["scene"], base_dir=pathlib.Path(meta["base_dir"]))
         scene.source = meta["source"]
         sim = cls(scene, device=device)
-        if len(arrays["position"]) != len(sim.model.positions):
-            raise ValueError(
-                f"{path}: checkpoint holds {len(arrays['position'])} particles, the scene builds "
-                f"{len(sim.model.positions)}"
-            )
-        previous = (arrays["velocity_prev"], arrays["density_prev"]) if "velocity_prev" in arrays else None
-        sim.state.upload(arrays["position"], arrays["velocity"], arrays["density"], arrays["ids"], previous)
+        if len(arrays["x"]) != sim.model.n:
+            raise ValueError(f"{path}: checkpoint holds {len(arrays['x'])} particles, the scene builds {sim.model.n}")
+        previous = (arrays["v_prev"], arrays["rho_prev"]) if "v_prev" in arrays else None
+        sim.state.upload(arrays["x"], arrays["v"], arrays["rho"], arrays["ids"], previous)
         sim.time, sim.dt = float(arrays["clock"][0]), float(arrays["clock"][1])
         sim.steps = int(meta["steps"])
-        sim.solver.steps_taken = sim.steps
+        sim.scheme.steps_taken = sim.steps
         sim.wall_time = float(meta["wall_time"])
         sim.resumed_frame = int(meta["frame"])
         return sim
@@ -91,18 +115,15 @@ class Simulation:
         return self.model.n_boundary
 
     # --- advancing -----------------------------------------------------------------------------------
-    def step(self, max_dt: float = math.inf, timings: dict | None = None) -> float:
-        """Advances one adaptive time step, at most ``max_dt`` [s]. Returns the step taken [s].
-
-        ``timings``: see :meth:`warp_sph.solver.Solver.step` (stage times, for benchmarks).
-        """
+    def step(self, max_dt: float = math.inf) -> float:
+        """Advances one adaptive time step, at most ``max_dt`` [s]. Returns the step taken [s]."""
         dt = min(self.dt, max_dt)
         if not dt >= self.scene.time.dt_min:
             self._fail_dt(dt)
-        self.solver.step(self.state, self.state, dt, timings)
+        self.scheme.step(self.state, self.state, dt)
         self.time += dt
         self.steps += 1
-        self.dt = self.solver.stable_dt()
+        self.dt = self.scheme.stable_dt()
         if self.steps % CHECK_INTERVAL == 0 or not math.isfinite(self.dt):
             self.check()
         return dt
@@ -151,14 +172,17 @@ class Simulation:
                     if callback is not None:
                         callback(self, nxt[s]) if is_frame else callback(self)
                     nxt[s] += 1
-        if self.time < end:
+        if self.time < end * (1.0 - 1e-12):
+            # The end falls between frames: step to it and write the final state as the last frame.
             self.advance_to(end)
             self.check()
+            if on_frame is not None:
+                on_frame(self, nxt[0])
 
     # --- checks --------------------------------------------------------------------------------------
     def check(self):
         """Raises :class:`SimulationError` if any fluid value is non-finite or a particle left the domain."""
-        bad, first_bad, out, first_out = self.solver.check(self.state)
+        bad, first_bad, out, first_out = self.scheme.check(self.state)
         if bad == 0 and out == 0:
             return
         x = self.fluid()["position"]
@@ -202,8 +226,8 @@ class Simulation:
 
     # --- reading -------------------------------------------------------------------------------------
     def fluid(self) -> dict:
-        """Fluid particles as NumPy arrays: ``position`` (n, d) [m], ``velocity`` (n, d) [m/s],
-        ``density`` (n,) [kg/m^3], ``pressure`` (n,) [Pa]."""
+        """Fluid particles as NumPy arrays, named as the exporters' fields: ``position`` (n, d) [m] (the
+        state's x), ``velocity`` (n, d) [m/s] (v), ``density`` (n,) [kg/m^3] (rho), ``pressure`` (n,) [Pa]."""
         return self._arrays(slice(0, self.n_fluid))
 
     def boundary(self) -> dict:
@@ -215,18 +239,38 @@ class Simulation:
         # which matters on the CPU, where .numpy() is a view of memory that the next step overwrites).
         d = self.model.dimensions
         order = np.argsort(self.state.ids.numpy(), kind="stable")
-        rho = self.state.density.numpy()[order][sl]
+        rho = self.state.rho.numpy()[order][sl]
         return {
-            "position": self.state.position.numpy()[order][sl, :d],
-            "velocity": self.state.velocity.numpy()[order][sl, :d],
+            "position": self.state.x.numpy()[order][sl, :d],
+            "velocity": self.state.v.numpy()[order][sl, :d],
             "density": rho,
-            "pressure": self.solver.pressure(rho),
+            "pressure": self.scheme.pressure(rho),
         }
+
+    def run_info(self, resume: bool = False):
+        """What an exporter needs to know of this run (:class:`warp_sph.io.exporters.RunInfo`); with ``resume``,
+        numbering continues after the frame this simulation was resumed from."""
+        from warp_sph.io.exporters import RunInfo
+
+        m = self.model
+        first = self.resumed_frame + 1 if resume and self.resumed_frame is not None else 0
+        return RunInfo(
+            name=self.scene.name,
+            fps=float(self.scene.output.fps),
+            dimensions=m.dimensions,
+            up_axis=m.up_axis,
+            dp=m.dp,
+            # c0 / 10: the largest speed the sound speed is chosen to resolve (Mach 0.1).
+            speed_scale=m.c0 / 10.0,
+            boundary=self.boundary(),
+            first_frame=first,
+            resume=resume,
+        )
 
     @property
     def device_bytes(self) -> int:
         """Device memory of the simulation's arrays: its state and the solver's scratch [bytes]."""
-        return self.state.nbytes + self.solver.nbytes
+        return self.state.nbytes + self.scheme.nbytes
 
     def summary(self) -> dict:
         """Sizes and counters of the run, as written to ``run.json``."""
@@ -239,11 +283,14 @@ class Simulation:
             "particle_spacing": m.dp,
             "smoothing_length": m.h,
             "kernel": self.scene.solver.kernel,
+            "scheme": self.scene.solver.scheme,
             "sound_speed": m.c0,
+            "sound_speed_reason": m.c0_reason,
             "steps": int(self.steps),
             "simulated_time": float(self.time),
             "wall_time_s": float(self.wall_time),
             "fps": float(self.scene.output.fps),
             "device": str(self.device),
             "device_name": self.device.name,
+            **self.scheme.stats(),
         }

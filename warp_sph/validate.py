@@ -27,17 +27,14 @@ import time
 
 import numpy as np
 
-ROOT = pathlib.Path(__file__).resolve().parent.parent
 G = 9.81
 
 
 def _scene(name):
+    from warp_sph.references import scene_file
     from warp_sph.scene import load_scene
 
-    path = ROOT / "scenes" / f"{name}.yaml"
-    if not path.exists():  # installed without the repository's scenes
-        raise SystemExit(f"error: {path} not found; run from a checkout of warp_sph")
-    return load_scene(path)
+    return load_scene(scene_file(name))
 
 
 def _probe_series(sim, times):
@@ -57,8 +54,9 @@ def _probe_series(sim, times):
 
 
 def _reference(name):
-    path = ROOT / "tests" / "data" / name
-    return np.loadtxt(path, delimiter=",", comments="#", skiprows=4)
+    from warp_sph.references import load_csv
+
+    return load_csv(name)
 
 
 def dam_break_2d(resolution, device, out):
@@ -296,6 +294,7 @@ def main(argv=None) -> int:
     out = pathlib.Path(args.out or pathlib.Path("validation") / args.case)
     out.mkdir(parents=True, exist_ok=True)
     from warp_sph.scene import SceneError
+    from warp_sph.simulation import SimulationError
 
     try:
         if not args.convergence:
@@ -304,6 +303,9 @@ def main(argv=None) -> int:
     except SceneError as err:
         print(f"error: resolution {res}: {err}", file=sys.stderr)
         return 2
+    except SimulationError as err:  # as the main command reports a stopped run: one line, exit 1
+        print(f"error: {args.case} at resolution {res}: {err}", file=sys.stderr)
+        return 1
     table, ok = [], True
     for r, metrics, good in runs:
         ok &= good

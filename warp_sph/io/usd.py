@@ -15,6 +15,8 @@ import pathlib
 
 import numpy as np
 
+from warp_sph.io.exporters import Exporter, RunInfo
+
 # Viridis at 5 stops (matplotlib's colour map, sampled), for displayColor by speed.
 _VIRIDIS = np.array(
     [[0.267, 0.005, 0.329], [0.229, 0.322, 0.546], [0.128, 0.567, 0.551], [0.369, 0.789, 0.383], [0.993, 0.906, 0.144]],
@@ -168,3 +170,27 @@ class UsdStage:
     def close(self):
         """Writes the root layer a last time."""
         self.save()
+
+
+class UsdExporter(Exporter):
+    """``output.formats: [usd]``: the streamed stage ``NAME.usda`` (see the module docstring)."""
+
+    def __init__(self, directory, info: RunInfo):
+        super().__init__(directory, info)
+        up = 2 if info.up_axis == 2 else 1
+        self.stage = UsdStage(
+            self.directory, info.name, info.fps, up, info.dp, speed_scale=info.speed_scale, resume=info.resume
+        )
+        self.stage.write_boundary(info.boundary["position"])
+
+    def write_frame(self, time: float, fields: dict):
+        self.stage.write_frame(
+            self.frame, fields["position"], fields["velocity"], fields["density"], fields["pressure"]
+        )
+        self.frame += 1
+
+    def save(self):
+        self.stage.save()
+
+    def close(self, summary: dict):
+        self.stage.close()

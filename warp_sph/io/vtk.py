@@ -12,6 +12,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from warp_sph.io.atomic import write_bytes_atomic
+from warp_sph.io.exporters import Exporter, RunInfo
 
 _VTK_TYPES = {np.dtype(np.float32): "Float32", np.dtype(np.float64): "Float64", np.dtype(np.int64): "Int64"}
 
@@ -140,3 +141,21 @@ class VtkSeries:
 
     def close(self):
         """Nothing is buffered; kept for symmetry with the USD writer."""
+
+
+class VtkExporter(Exporter):
+    """``output.formats: [vtk]``: a ``.pvd`` series of ``.vtp`` frames plus ``NAME_boundary.vtp``; every field
+    but ``position`` becomes a point array."""
+
+    def __init__(self, directory, info: RunInfo):
+        super().__init__(directory, info)
+        self.series = VtkSeries(self.directory, info.name)
+        b = info.boundary
+        self.series.write_boundary(b["position"], {k: v for k, v in b.items() if k != "position"})
+        if info.resume:
+            self.series.resume(info.first_frame - 1)
+
+    def write_frame(self, time: float, fields: dict):
+        data = {k: v for k, v in fields.items() if k != "position"}
+        self.series.write_frame(self.frame, time, fields["position"], data)
+        self.frame += 1

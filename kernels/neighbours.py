@@ -1,0 +1,271 @@
+"""Cell binning, record packing and the one neighbour loop that every pass over neighbours uses.
+
+A pass over neighbours is a :class:`NeighbourPass`: three device functions and the structs they use,
+    begin(i, consts, rec, inputs) -> Particle          i's own data and zeroed sums (``active`` False skips i)
+    pair(q, j, a_j, r_ij, r2, consts, rec, inputs, outputs) -> Particle
+                                                       one neighbour j with r2 = |r_ij|^2 < radius^2 (j == i
+                                                       included); a_j = rec.x_rho[j], r_ij = x_i - x_j
+    finish(i, q, consts, rec, inputs, outputs)         writes i's results
+and the cut-off ``radius(consts, inputs)``. :func:`neighbour_kernel` builds the kernel that runs the loop
+(cell range, row ranges, nearest image, cut-off) around them, in two variants fixed at compile time: the
+closed grid's plain clamped rows, and the periodic grid's wrapped rows and nearest images. Kernels are
+cached by (pass, variant) and each is its own compiled module, so a scene compiles only the passes it runs.
+
+Particles are sorted by cell and reordered every step (:func:`bin_particles`, radix sort, then
+:func:`gather_records`), so a row of cells is one contiguous index range. The search reaches ``reach[0]``
+beyond the cut-off, so a pass may run on positions that moved by up to that much since they were binned.
+"""
+
+import functools
+from dataclasses import dataclass
+
+import warp as wp
+from warp_sph.kernels.constants import Records, SphConstants, pack_records, xyz
+from warp_sph.kernels.grid import (
+    CellGrid,
+    cell_coord,
+    min_image,
+    query_range,
+    query_range_closed,
+    row_range_closed,
+    row_segment,
+)
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.kernel
+def bin_particles(
+    grid: CellGrid,
+    x: wp.array[wp.vec3],
+    keys_out: wp.array[int],
+    values_out: wp.array[int],
+    count_out: wp.array[int],
+):
+    """Cell id of every particle (the sort key), its index (the sort value), and the count per cell."""
+    i = wp.tid()
+    c = cell_coord(grid, x[i])
+    cell = c[0] + grid.nx * (c[1] + grid.ny * c[2])
+    keys_out[i] = cell
+    values_out[i] = i
+    wp.atomic_add(count_out, cell, 1)
+
+
+@wp.kernel
+def gather_records(
+    perm: wp.array[int],
+    consts: SphConstants,
+    x: wp.array[wp.vec3],
+    v: wp.array[wp.vec3],
+    rho: wp.array[float],
+    ids: wp.array[int],
+    x_rho_out: wp.array[wp.vec4],
+    v_p_out: wp.array[wp.vec4],
+    ids_out: wp.array[int],
+):
+    """Reorders the particles into cell order as packed records (see ``constants.pack_records``)."""
+    i = wp.tid()
+    k = perm[i]
+    pid = ids[k]
+    a, b = pack_records(consts, x[k], v[k], rho[k], pid < consts.n_fluid)
+    x_rho_out[i] = a
+    v_p_out[i] = b
+    ids_out[i] = pid
+
+
+@wp.kernel
+def gather_vectors(
+    perm: wp.array[int],
+    a: wp.array[wp.vec3],
+    b: wp.array[float],
+    a_out: wp.array[wp.vec3],
+    b_out: wp.array[float],
+):
+    """Reorders one vector and one scalar array into cell order (e.g. the Verlet scheme's previous v, rho)."""
+    i = wp.tid()
+    k = perm[i]
+    a_out[i] = a[k]
+    b_out[i] = b[k]
+
+
+@wp.kernel
+def unpack_records(
+    x_rho: wp.array[wp.vec4],
+    v_p: wp.array[wp.vec4],
+    ids: wp.array[int],
+    x_out: wp.array[wp.vec3],
+    v_out: wp.array[wp.vec3],
+    rho_out: wp.array[float],
+    ids_out: wp.array[int],
+):
+    """Copies packed, cell-ordered records back into plain state arrays (same order)."""
+    i = wp.tid()
+    a = x_rho[i]
+    x_out[i] = xyz(a)
+    v_out[i] = xyz(v_p[i])
+    rho_out[i] = wp.abs(a[3])
+    ids_out[i] = ids[i]
+
+
+@dataclass(frozen=True)
+class NeighbourPass:
+    """One pass over neighbours (see the module docstring for the functions' signatures).
+
+    Attributes:
+        name: Kernel name (variants get a suffix).
+        inputs: ``wp.struct`` type of the arrays and values the pass reads besides the records.
+        outputs: ``wp.struct`` type of the arrays it writes.
+        radius: ``wp.func (consts, inputs) -> float``: the pair cut-off [m].
+        begin: ``wp.func``; returns the pass's per-particle struct, which has ``x`` (wp.vec3) and ``active``.
+        pair: ``wp.func``; returns the updated per-particle struct.
+        finish: ``wp.func``; writes the outputs.
+        block_dim: Threads per block on the GPU (None: Warp's default).
+    """
+
+    name: str
+    inputs: type
+    outputs: type
+    radius: object
+    begin: object
+    pair: object
+    finish: object
+    block_dim: int | None = None
+
+
+@functools.cache
+def neighbour_kernel(spec: NeighbourPass, periodic: bool):
+    """The kernel ``(grid, cell_start, reach, consts, rec, inputs, outputs)`` that runs ``spec`` over every
+    particle's neighbours; ``periodic`` selects the wrapped-grid variant at compile time (the closed variant,
+    plain clamped rows and no image shift, is about 10 % faster on the GPU)."""
+    begin, pair, finish, radius = spec.begin, spec.pair, spec.finish, spec.radius
+    inputs_t, outputs_t = spec.inputs, spec.outputs
+    segments = 2 if periodic else 1
+
+    def neighbour_loop(
+        grid: CellGrid,
+        cell_start: wp.array[int],
+        reach: wp.array[float],
+        consts: SphConstants,
+        rec: Records,
+        inputs: inputs_t,
+        outputs: outputs_t,
+    ):
+        i = wp.tid()
+        q = begin(i, consts, rec, inputs)
+        if q.active:
+            xi = q.x
+            r_cut = radius(consts, inputs)
+            cut2 = r_cut * r_cut
+            r_search = r_cut + reach[0]
+            if wp.static(periodic):
+                lo, hi = query_range(grid, xi, r_search)
+            else:
+                lo, hi = query_range_closed(grid, xi, r_search)
+            for cz in range(lo[2], hi[2] + 1):
+                for cy in range(lo[1], hi[1] + 1):
+                    for seg in range(wp.static(segments)):
+                        if wp.static(periodic):
+                            j0, j1 = row_segment(grid, cell_start, xi, r_search, cy, cz, seg)
+                        else:
+                            j0, j1 = row_range_closed(grid, cell_start, xi, r_search, cy, cz)
+                        for j in range(j0, j1):
+                            aj = rec.x_rho[j]
+                            rij = xi - xyz(aj)
+                            if wp.static(periodic):
+                                rij = min_image(grid, rij)
+                            r2 = wp.dot(rij, rij)
+                            # `continue` rather than `if r2 < cut2: q = pair(...)`: the latter makes Warp merge the
+                            # whole per-particle struct after the branch on every candidate (30 % slower on the
+                            # CPU, measured on dam_break_2d).
+                            if r2 >= cut2:
+                                continue
+                            q = pair(q, j, aj, rij, r2, consts, rec, inputs, outputs)
+        finish(i, q, consts, rec, inputs, outputs)
+
+    name = spec.name + ("_periodic" if periodic else "")
+    return wp.kernel(neighbour_loop, name=name, module="unique", enable_backward=False)
+
+
+def launch(spec: NeighbourPass, cells, reach, consts, rec, inputs, outputs, device):
+    """Runs ``spec`` over every particle of the cell list ``cells`` (a :class:`warp_sph.cells.CellList`)."""
+    kernel = neighbour_kernel(spec, bool(cells.grid.periodic))
+    wp.launch(
+        kernel,
+        cells.n,
+        inputs=[cells.grid, cells.cell_start, reach, consts, rec, inputs],
+        outputs=[outputs],
+        device=device,
+        block_dim=spec.block_dim or 256,
+    )
+
+
+# --- the neighbour listing (diagnostics and tests): the same loop, recording j ----------------------------
+
+
+@wp.struct
+class ListInputs:
+    """Attributes: radius: the query radius [m]."""
+
+    radius: float
+
+
+@wp.struct
+class ListOutputs:
+    """Attributes: count: (n,) neighbours of each particle; index: (n, width) the first ``width`` of them
+    (indices into the cell-ordered arrays)."""
+
+    count: wp.array[int]
+    index: wp.array2d[int]
+
+
+@wp.struct
+class ListParticle:
+    x: wp.vec3
+    active: bool
+    i: int
+    n: int
+
+
+@wp.func
+def _list_radius(consts: SphConstants, inputs: ListInputs):
+    return inputs.radius
+
+
+@wp.func
+def _list_begin(i: int, consts: SphConstants, rec: Records, inputs: ListInputs):
+    q = ListParticle()
+    q.x = xyz(rec.x_rho[i])
+    q.active = True
+    q.i = i
+    q.n = 0
+    return q
+
+
+@wp.func
+def _list_pair(
+    q: ListParticle,
+    j: int,
+    aj: wp.vec4,
+    rij: wp.vec3,
+    r2: float,
+    consts: SphConstants,
+    rec: Records,
+    inputs: ListInputs,
+    outputs: ListOutputs,
+):
+    out = q
+    if j != q.i:
+        if q.n < outputs.index.shape[1]:
+            outputs.index[q.i, q.n] = j  # each thread owns its row
+        out.n = q.n + 1
+    return out
+
+
+@wp.func
+def _list_finish(i: int, q: ListParticle, consts: SphConstants, rec: Records, inputs: ListInputs, outputs: ListOutputs):
+    outputs.count[i] = q.n
+
+
+LIST_NEIGHBOURS = NeighbourPass(
+    "list_neighbours", ListInputs, ListOutputs, _list_radius, _list_begin, _list_pair, _list_finish
+)

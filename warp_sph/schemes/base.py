@@ -1,0 +1,123 @@
+"""The scheme interface every time-stepping method implements, and the stage timer its steps report to."""
+
+import abc
+import contextlib
+import time
+
+import numpy as np
+import warp as wp
+
+from warp_sph.kernels import wcsph as kw
+from warp_sph.model import Model, sph_constants
+from warp_sph.state import State
+
+_NULL = contextlib.nullcontext()
+
+
+class StageTimer:
+    """Wall time per named stage of a step. Disabled (the default) it costs one call per stage; enabled it
+    synchronises the device around each stage, so the times are real but the step is slower (benchmarks).
+
+    Attributes:
+        seconds: stage name -> accumulated seconds.
+    """
+
+    def __init__(self, device=None):
+        self.device = device
+        self.seconds = {}
+
+    @property
+    def enabled(self) -> bool:
+        return self.device is not None
+
+    def __call__(self, stage: str):
+        return self._timed(stage) if self.device is not None else _NULL
+
+    @contextlib.contextmanager
+    def _timed(self, stage):
+        wp.synchronize_device(self.device)
+        start = time.perf_counter()
+        yield
+        wp.synchronize_device(self.device)
+        self.seconds[stage] = self.seconds.get(stage, 0.0) + time.perf_counter() - start
+
+
+class Scheme(abc.ABC):
+    """A time-stepping method over one scene's particles on one device.
+
+    The constructor allocates everything the scheme needs; :meth:`step` only launches kernels (no
+    allocation, no host synchronisation except where a subclass says), so a step can be captured in a
+    CUDA graph.
+
+    Args:
+        model: Particles and constants from :func:`warp_sph.builder.build`.
+        scene: The validated scene (its ``solver`` and ``material`` sections).
+        device: Warp device.
+
+    Attributes:
+        consts: The device constants (:class:`~warp_sph.kernels.constants.SphConstants`).
+        timer: The :class:`StageTimer` the stages report to (replace it to profile).
+        steps_taken: Steps since the start of the run (restored on resume).
+    """
+
+    def __init__(self, model: Model, scene, device):
+        self.model = model
+        self.scene = scene
+        self.device = wp.get_device(device)
+        self.n = model.n
+        self.n_fluid = model.n_fluid
+        self.consts = sph_constants(model, scene.solver, scene.material.viscosity)
+        self.timer = StageTimer()
+        self.steps_taken = 0
+        self._check_count = wp.zeros(2, dtype=int, device=self.device)
+        self._check_first = wp.zeros(2, dtype=int, device=self.device)
+
+    @abc.abstractmethod
+    def new_state(self) -> State:
+        """A state laid out for this scheme."""
+
+    @abc.abstractmethod
+    def prepare(self, state: State) -> None:
+        """Makes a freshly uploaded ``state`` consistent and records its stable time step."""
+
+    @abc.abstractmethod
+    def step(self, state_in: State, state_out: State, dt: float) -> None:
+        """Advances ``state_in`` by ``dt`` [s] into ``state_out`` (which may be ``state_in``)."""
+
+    @abc.abstractmethod
+    def stable_dt(self) -> float:
+        """The largest stable time step [s] for the next step."""
+
+    @property
+    def nbytes(self) -> int:
+        """Device memory of the scheme's scratch [bytes]."""
+        return 0
+
+    def stats(self) -> dict:
+        """Scheme-specific numbers for the progress line and run.json (e.g. iterations per step)."""
+        return {}
+
+    def pressure(self, rho: np.ndarray) -> np.ndarray:
+        """Pressure [Pa] of host densities [kg/m^3]."""
+        return self.model.pressure(rho)
+
+    def check(self, state: State) -> tuple:
+        """Counts fluid particles that are non-finite or outside the domain.
+
+        Returns:
+            ``(nonfinite, first_nonfinite, outside, first_outside)``, first ids as original particle
+            indices; -1 means none.
+        """
+        self._check_count.zero_()
+        self._check_first.fill_(self.n_fluid)
+        wp.launch(
+            kw.check_fluid,
+            self.n,
+            inputs=[self.consts, state.x, state.v, state.rho, state.ids],
+            outputs=[self._check_count, self._check_first],
+            device=self.device,
+        )
+        c = self._check_count.numpy()
+        f = self._check_first.numpy()
+        first = [int(x) if x < self.n_fluid else -1 for x in f]
+        return int(c[kw.CHECK_NONFINITE]), first[0], int(c[kw.CHECK_OUTSIDE]), first[1]

@@ -1,0 +1,290 @@
+"""Weakly-compressible SPH (``solver.scheme: wcsph``): one step is the pipeline
+
+    neighbours (sort by cell, pack records) -> density (summation, optional) -> walls (Adami, optional)
+    -> rates (continuity, momentum, stable dt) -> integrate (symplectic or Verlet) -> shift (optional)
+
+All scratch memory is allocated in the constructor; :meth:`Wcsph.step` only launches kernels. The equations
+are in :mod:`warp_sph.kernels.wcsph`.
+"""
+
+import math
+
+import numpy as np
+import warp as wp
+
+from warp_sph.cells import CellList
+from warp_sph.kernels import constants as kc
+from warp_sph.kernels import corrections as kcorr
+from warp_sph.kernels import neighbours as kn
+from warp_sph.kernels import wcsph as kw
+from warp_sph.model import scheme_options
+from warp_sph.schemes.base import Scheme
+from warp_sph.smoothing import kernel_values
+from warp_sph.state import State
+
+# Verlet: a first-order step every this many steps keeps the two interleaved solutions together
+# (DualSPHysics' VerletSteps default).
+VERLET_EULER_EVERY = 40
+
+
+class Sorted:
+    """Cell-ordered particles: the packed records the neighbour loop reads, the original ids, and the Verlet
+    history in the same order.
+
+    Attributes:
+        rec: :class:`~warp_sph.kernels.constants.Records` (x_rho, v_p), (n,) vec4 each.
+        ids: (n,) int original particle index, or None (the half-step records share the sorted ids).
+        v_prev: (n,) vec3 velocity one step earlier [m/s], or None.
+        rho_prev: (n,) float density one step earlier [kg/m^3], or None.
+    """
+
+    def __init__(self, n: int, device, ids: bool = True, previous: bool = False):
+        self.rec = kc.Records()
+        self.rec.x_rho = wp.zeros(n, dtype=wp.vec4, device=device)
+        self.rec.v_p = wp.zeros(n, dtype=wp.vec4, device=device)
+        self.ids = wp.zeros(n, dtype=int, device=device) if ids else None
+        self.v_prev = wp.zeros(n, dtype=wp.vec3, device=device) if previous else None
+        self.rho_prev = wp.zeros(n, dtype=float, device=device) if previous else None
+
+    @property
+    def nbytes(self) -> int:
+        n = self.rec.x_rho.shape[0]
+        return n * (32 + (4 if self.ids is not None else 0) + (16 if self.v_prev is not None else 0))
+
+
+class Symplectic:
+    """Symplectic predictor-corrector (DualSPHysics): two rates passes per step, the second at t + dt/2 on the
+    cell list of t (searched farther by the largest half-step displacement)."""
+
+    needs_history = False
+
+    def __init__(self, scheme: "Wcsph"):
+        self.s = scheme
+        self.mid = Sorted(scheme.n, scheme.device, ids=False)
+
+    def advance(self, state_out: State, dt: float):
+        s, mid, srt = self.s, self.mid, self.s.sorted
+        with s.timer("integrate"):
+            wp.launch(
+                kw.predict_half_step,
+                s.n,
+                inputs=[s.consts, srt.rec.x_rho, srt.rec.v_p, s.dvdt, s.drhodt, 0.5 * dt],
+                outputs=[mid.rec.x_rho, mid.rec.v_p, s.reach],
+                device=s.device,
+            )
+        with s.timer("forces"):
+            s.rates(mid.rec)
+        with s.timer("integrate"):
+            wp.launch(
+                kw.correct_full_step,
+                s.n,
+                inputs=[s.consts, srt.rec.x_rho, srt.rec.v_p, srt.ids, mid.rec.x_rho, s.dvdt, s.drhodt, dt],
+                outputs=[state_out.x, state_out.v, state_out.rho, state_out.ids],
+                device=s.device,
+            )
+
+
+class Verlet:
+    """Verlet (DualSPHysics): one rates pass per step, a first-order step every VERLET_EULER_EVERY."""
+
+    needs_history = True
+
+    def __init__(self, scheme: "Wcsph"):
+        self.s = scheme
+        self.mid = None
+
+    def advance(self, state_out: State, dt: float):
+        s, srt = self.s, self.s.sorted
+        euler = 1 if s.steps_taken % VERLET_EULER_EVERY == 0 else 0
+        with s.timer("integrate"):
+            wp.launch(
+                kw.verlet_step,
+                s.n,
+                inputs=[
+                    s.consts,
+                    srt.rec.x_rho,
+                    srt.rec.v_p,
+                    srt.ids,
+                    srt.v_prev,
+                    srt.rho_prev,
+                    s.dvdt,
+                    s.drhodt,
+                    dt,
+                    euler,
+                ],
+                outputs=[state_out.x, state_out.v, state_out.rho, state_out.ids, state_out.v_prev, state_out.rho_prev],
+                device=s.device,
+            )
+
+
+INTEGRATORS = {"symplectic": Symplectic, "verlet": Verlet}
+
+
+class Wcsph(Scheme):
+    """Weakly-compressible SPH with dynamic or Adami wall particles; symplectic or Verlet time integration;
+    optional summation density and particle shifting. See :class:`~warp_sph.schemes.base.Scheme`."""
+
+    def __init__(self, model, scene, device):
+        super().__init__(model, scene, device)
+        cfg = scene.solver
+        diffusion, viscosity, wall = scheme_options(cfg)
+        self.rates_pass = kw.rates_pass(diffusion, viscosity, wall)
+        self.adami = wall == kc.WALL_ADAMI
+        self.shifting = cfg.shifting > 0.0
+        self.summation = cfg.density_model == "summation"
+        if self.shifting:  # W(dp), by the device functions the shifting pass evaluates
+            self.consts.w_dp = float(kernel_values(self.consts.kernel, [model.dp], self.device)[0])
+        self.cfl = float(cfg.cfl)
+        nu = scene.material.viscosity
+        laminar = viscosity == kc.VISCOSITY_LAMINAR and nu > 0.0
+        self.viscous_dt = 0.125 * model.half_support**2 / nu if laminar else math.inf
+        d, n, dev = model.dimensions, self.n, self.device
+        # The grid spans the domain (fluid must stay inside it) and every particle (walls may lie outside).
+        lower, upper = np.zeros(3), np.zeros(3)
+        lower[:d] = np.minimum(model.x[:, :d].min(axis=0), model.domain_min[:d])
+        upper[:d] = np.maximum(model.x[:, :d].max(axis=0), model.domain_max[:d])
+        period = model.period if model.period is not None else np.zeros(3)
+        lower = np.where(period > 0, model.domain_min, lower)
+        self.cells = CellList(lower, upper, model.support, n, d, dev, period=period)
+        self.integrator = INTEGRATORS[cfg.integrator](self)
+        self.sorted = Sorted(n, dev, previous=self.integrator.needs_history)
+        self.dvdt = wp.zeros(n, dtype=wp.vec3, device=dev)
+        self.drhodt = wp.zeros(n, dtype=float, device=dev)
+        self.reach = wp.zeros(1, dtype=float, device=dev)  # how far records moved since they were binned
+        self._no_reach = wp.zeros(1, dtype=float, device=dev)
+        self._dt_bound = wp.full(1, 1.0e30, dtype=float, device=dev)
+        # Adami walls' fictitious no-slip velocities, in cell order (one unused entry for other walls).
+        self.wall_velocity = wp.zeros(n if self.adami else 1, dtype=wp.vec3, device=dev)
+        self._rates_in = kw.RatesInputs()
+        self._rates_in.wall_velocity = self.wall_velocity
+        self._rates_out = kw.RatesOutputs()
+        self._rates_out.dvdt, self._rates_out.drhodt, self._rates_out.dt = self.dvdt, self.drhodt, self._dt_bound
+        self._density_in = kw.DensityInputs()
+        self._density_in.floor = float(model.rho0)
+        self._density_out = kw.DensityOutputs()
+        self._density_out.rho = self.drhodt  # free until the rates pass that follows: scratch
+        self._walls_in = kcorr.WallInputs()
+        self._walls_in.body_acceleration = wp.vec3(*(model.gravity + model.body_force).tolist())
+        self._walls_out = kcorr.WallOutputs()
+        self._walls_out.wall_velocity = self.wall_velocity
+        self._shift_in = kcorr.ShiftInputs()
+        self._shift_out = kcorr.ShiftOutputs()
+
+    @property
+    def nbytes(self) -> int:
+        """Device memory of the scratch (sorted and half-step records, rates, cell list) [bytes]."""
+        rates = 16 * self.n + 12 * self.wall_velocity.shape[0]  # dv/dt (vec3), drho/dt, Adami wall velocities
+        mid = self.integrator.mid.nbytes if self.integrator.mid is not None else 0
+        return self.sorted.nbytes + mid + rates + self.cells.nbytes
+
+    def new_state(self) -> State:
+        return State(self.n, self.device, previous=self.integrator.needs_history)
+
+    # --- the step --------------------------------------------------------------------------------------
+    def step(self, state_in: State, state_out: State, dt: float):
+        """Advances ``state_in`` by ``dt`` [s] into ``state_out`` (cell-sorted order).
+
+        ``state_out`` may be ``state_in`` (the step first copies it, sorted, into scratch); otherwise
+        ``state_in`` is not modified. Also records the stable time step for :meth:`stable_dt`.
+        """
+        self._dt_bound.fill_(1.0e30)
+        with self.timer("neighbours"):
+            self.sort(state_in)
+        with self.timer("forces"):
+            self.rates(self.sorted.rec)
+        self.integrator.advance(state_out, dt)
+        if self.shifting:
+            with self.timer("shift"):
+                self.shift(state_out, dt)
+        self.steps_taken += 1
+        if self.summation:
+            with self.timer("density"):
+                self.resum(state_out)
+
+    def prepare(self, state: State):
+        self._dt_bound.fill_(1.0e30)
+        self.sort(state)
+        self.rates(self.sorted.rec)
+        if self.summation:
+            self.unpack(state)
+
+    def stable_dt(self) -> float:
+        """The largest stable time step [s] from the last evaluated rates (CFL, force and viscous limits)."""
+        bound = float(self._dt_bound.numpy()[0])
+        return min(self.cfl * bound, self.viscous_dt)
+
+    # --- stages ----------------------------------------------------------------------------------------
+    def sort(self, state: State):
+        """Neighbours: bins ``state`` by cell and gathers it into the sorted, packed records."""
+        self.cells.build(state.x)
+        s = self.sorted
+        wp.launch(
+            kn.gather_records,
+            self.n,
+            inputs=[self.cells.perm, self.consts, state.x, state.v, state.rho, state.ids],
+            outputs=[s.rec.x_rho, s.rec.v_p, s.ids],
+            device=self.device,
+        )
+        if s.v_prev is not None:
+            wp.launch(
+                kn.gather_vectors,
+                self.n,
+                inputs=[self.cells.perm, state.v_prev, state.rho_prev],
+                outputs=[s.v_prev, s.rho_prev],
+                device=self.device,
+            )
+        self.reach.zero_()
+
+    def density(self, rec: kc.Records):
+        """Summation density of ``rec``'s positions, written into its records."""
+        kn.launch(
+            kw.DENSITY, self.cells, self.reach, self.consts, rec, self._density_in, self._density_out, self.device
+        )
+        wp.launch(kw.set_density, self.n, inputs=[self.consts, self.drhodt, rec.x_rho, rec.v_p], device=self.device)
+
+    def rates(self, rec: kc.Records):
+        """Density (summation), walls (Adami) and the rates pass: dv/dt, drho/dt and the stable dt bound."""
+        if self.summation:
+            self.density(rec)
+        if self.adami:
+            kn.launch(
+                kcorr.WALLS, self.cells, self.reach, self.consts, rec, self._walls_in, self._walls_out, self.device
+            )
+        kn.launch(
+            self.rates_pass, self.cells, self.reach, self.consts, rec, self._rates_in, self._rates_out, self.device
+        )
+
+    def shift(self, state_out: State, dt: float):
+        """Particle shifting of the new state, from the concentration gradient at the step's start."""
+        self._shift_in.dt = float(dt)
+        self._shift_out.x, self._shift_out.v = state_out.x, state_out.v
+        kn.launch(
+            kcorr.SHIFT,
+            self.cells,
+            self._no_reach,
+            self.consts,
+            self.sorted.rec,
+            self._shift_in,
+            self._shift_out,
+            self.device,
+        )
+
+    def resum(self, state: State):
+        """Leaves ``state`` with the summation density of its own positions."""
+        self.sort(state)
+        self.density(self.sorted.rec)
+        self.unpack(state)
+
+    def unpack(self, state: State):
+        """Writes the sorted records back into ``state`` (cell order)."""
+        s = self.sorted
+        wp.launch(
+            kn.unpack_records,
+            self.n,
+            inputs=[s.rec.x_rho, s.rec.v_p, s.ids],
+            outputs=[state.x, state.v, state.rho, state.ids],
+            device=self.device,
+        )
+        if s.v_prev is not None:
+            wp.copy(state.v_prev, s.v_prev)
+            wp.copy(state.rho_prev, s.rho_prev)
