@@ -153,14 +153,50 @@ BAD = [
 
 
 @pytest.mark.parametrize("change,key_path,words", BAD, ids=[b[1] + ":" + b[2][:20] for b in BAD])
-def test_bad_scene_is_refused_with_key_path(tmp_path, capsys, change, key_path, words):
+def test_bad_scene_is_refused_with_key_path(tmp_path, change, key_path, words):
+    """As a user runs it: the process exits 2 with one line naming the file, the key path and the problem,
+    and writes nothing (the scene's output directory is not created)."""
     data = _set(TINY, *change)
     scene = _write(tmp_path, data)
-    status = main([str(scene), "--device", "cpu"])
-    err = capsys.readouterr().err
-    assert status == 2
+    r = run_cli(scene, "--device", "cpu", timeout=120)
+    assert r.returncode == 2, r.stdout + r.stderr
+    err = r.stderr
     assert err.startswith("error: ") and f"{scene}: {key_path}" in err and words in err, err
     assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "args,words",
+    [
+        (["--end-time", "0"], "--end-time: must be > 0 s"),
+        (["--end-time", "-1"], "--end-time: must be > 0 s"),
+        (["--end-time", "nan"], "--end-time: must be > 0 s"),
+        (["--end-time", "soon"], "invalid float value"),
+        (["--checkpoint-every", "0"], "--checkpoint-every: must be a time > 0"),
+        (["--checkpoint-every", "-0.1"], "--checkpoint-every: must be a time > 0"),
+        (["--checkpoint-every", "0f"], "--checkpoint-every: must be a time > 0"),
+        (["--checkpoint-every", "xf"], "--checkpoint-every: must be a time > 0"),
+        (["--format", "obj"], "--format: unknown format 'obj'"),
+    ],
+)
+def test_bad_command_line_values_are_refused(tmp_path, args, words):
+    """Bad option values: exit 2, a message naming the option and the value, nothing written."""
+    scene = _write(tmp_path, TINY)
+    r = run_cli(scene, "--device", "cpu", *args, timeout=120)
+    assert r.returncode == 2 and words in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_scene_too_large_for_memory_is_refused_before_allocating(tmp_path):
+    """particle_spacing 1e-7 m asks for about 1e12 particles: refused before any allocation, with the
+    estimate and the memory available, exit 2, nothing written (it used to die in a NumPy MemoryError)."""
+    scene = _write(tmp_path, _set(TINY, "particle_spacing", 1.0e-7))
+    r = run_cli(scene, "--device", "cpu", timeout=120)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert f"{scene}: particle_spacing: 1e-07 m gives about" in r.stderr and "GiB available" in r.stderr
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "out").exists()
 
 

@@ -130,21 +130,21 @@ def field(mesh, color_by):
     return np.asarray(mesh[color_by])
 
 
-def _surface(pv, mesh, values, dims, dp):
-    """The fluid's free surface as a pyvista mesh carrying ``values`` interpolated on it."""
+def _surface(pv, mesh, values, dims, dp, kernel, h):
+    """The fluid's free surface as a pyvista mesh carrying ``values`` interpolated on it, splatted with the
+    run's own kernel and smoothing length ``h`` [m]."""
     import warp as wp
 
+    from warp_sph import smoothing
     from warp_sph.kernels import splat
-    from warp_sph.smoothing import kernel_params
+    from warp_sph.simulation import init_warp
 
-    wp.config.quiet = True
-    wp.init()
+    init_warp()
     pts = np.asarray(mesh.points, dtype=np.float32)
-    h = 1.3 * dp
-    k = kernel_params("wendland_c2", dims, h)
+    k = smoothing.kernel_params(kernel, dims, h)
     spacing = 0.5 * dp
-    lo = pts.min(axis=0) - 2.5 * h
-    hi = pts.max(axis=0) + 2.5 * h
+    lo = pts.min(axis=0) - 1.25 * k.support
+    hi = pts.max(axis=0) + 1.25 * k.support
     if dims == 2:
         lo[2] = hi[2] = 0.0
     shape = [max(1, int(np.ceil((hi[a] - lo[a]) / spacing)) + 1) for a in range(3)]
@@ -223,8 +223,10 @@ def render(
     out.mkdir(parents=True, exist_ok=True)
     dims = int(info.get("dimensions", 3))
     dp = float(info.get("particle_spacing", 0.0))
-    if surface and dp <= 0.0:
-        raise RenderError(f"{directory}: run.json gives no particle_spacing, which --surface needs")
+    if surface and (dp <= 0.0 or "kernel" not in info or "smoothing_length" not in info):
+        raise RenderError(
+            f"{directory}: run.json gives no particle_spacing, kernel and smoothing_length, which --surface needs"
+        )
     meshes = {k: load_mesh(pv, series[k][1]) for k in picks}
     values = {k: field(m, color_by) for k, m in meshes.items()}
     lo = min(float(v.min()) for v in values.values())
@@ -241,7 +243,7 @@ def render(
             plotter.add_mesh(boundary, color="gray", opacity=0.25, point_size=2, render_points_as_spheres=False)
         bar = {"title": UNITS[color_by], "color": "black", "vertical": False, "fmt": "%.3g"}
         if surface:
-            surf = _surface(pv, mesh, values[k], dims, dp)
+            surf = _surface(pv, mesh, values[k], dims, dp, info["kernel"], float(info["smoothing_length"]))
             plotter.add_mesh(surf, scalars="value", clim=clim, cmap="viridis", scalar_bar_args=bar, smooth_shading=True)
         else:
             mesh[UNITS[color_by]] = values[k]
