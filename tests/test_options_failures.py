@@ -40,21 +40,40 @@ def test_options_run_a_column_collapse(option, device, tmp_path):
     assert np.all(np.abs(f["density"] / 1000.0 - 1.0) < 0.03)
 
 
-def test_laminar_viscosity_damps_motion(device, tmp_path):
-    """A block moving at 0.1 m/s in a closed box with no gravity: with nu = 1e-2 m^2/s the laminar term
-    must take kinetic energy out (the viscous time L^2/nu is 1 s here), far more than with nu = 1e-6."""
-    base = _set(TINY, "gravity", [0.0, 0.0])
-    base = _set(base, "boundaries", [{"type": "tank", "min": [0.0, 0.0], "max": [0.1, 0.1]}])
-    base = _set(base, "domain", {"min": [0.0, 0.0], "max": [0.1, 0.1]})
-    base = _set(base, "fluid_blocks", [{"min": [0.0, 0.0], "max": [0.1, 0.1], "velocity": [0.1, 0.0]}])
-    base = _set(base, "solver", dict(TINY["solver"], viscosity_model="laminar", sound_speed=2.0))
-    ke = {}
-    for nu in (1e-6, 1e-2):
-        sim = Simulation(load_scene(_set(base, "material.viscosity", nu), base_dir=tmp_path), device=device)
-        e0 = np.sum(sim.fluid()["velocity"] ** 2)
-        sim.advance_to(0.05)
-        ke[nu] = np.sum(sim.fluid()["velocity"] ** 2) / e0
-    assert ke[1e-2] < 0.9 * ke[1e-6]
+def test_laminar_viscosity_decays_a_shear_wave(device):
+    """A shear wave u_x = U sin(k y) in a doubly periodic unit box (no gravity, laminar viscosity
+    nu = 0.05 m^2/s, Re = 20) decays as exp(-nu k^2 t) (the diffusion equation's mode). Its amplitude,
+    projected on sin(k y), over t <= 0.2 s at L/20 and h = 2 dp: decay rate measured 3.1 % below nu k^2 (the
+    SPH Laplacian's lattice error: 1.1 % at L/40); bound 6 % (a viscosity 10 times too small is -90 %)."""
+    nu, k = 0.05, 2.0 * np.pi
+    scene = load_scene(
+        {
+            "dimensions": 2,
+            "particle_spacing": 0.05,
+            "periodic": ["x", "y"],
+            "domain": {"min": [0.0, 0.0], "max": [1.0, 1.0]},
+            "material": {"viscosity": nu},
+            "solver": {"sound_speed": 10.0, "viscosity_model": "laminar", "smoothing_ratio": 2.0},
+            "fluid_blocks": [{"min": [0.0, 0.0], "max": [1.0, 1.0]}],
+            "time": {"end": 0.2},
+        }
+    )
+    sim = Simulation(scene, device=device)
+    v = np.zeros((sim.model.n, 3), np.float32)
+    v[:, 0] = np.sin(k * sim.model.x[:, 1])
+    sim.state.upload(sim.model.x, v, sim.model.rho)
+    sim.scheme.prepare(sim.state)
+    sim.dt = sim.scheme.stable_dt()
+    ts, amps = [], []
+    for t in np.linspace(0.0, 0.2, 11):
+        sim.advance_to(t)
+        f = sim.fluid()
+        s = np.sin(k * f["position"][:, 1])
+        amps.append(np.sum(f["velocity"][:, 0] * s) / np.sum(s * s))
+        ts.append(sim.time)
+    rate = -np.polyfit(ts, np.log(amps), 1)[0]
+    print(f"decay rate {rate:.4f} 1/s against nu k^2 = {nu * k * k:.4f}: {rate / (nu * k * k) - 1:+.4f}")
+    assert rate == pytest.approx(nu * k * k, rel=0.06)
 
 
 def test_fluid_leaving_the_domain_stops_with_where_and_when(tmp_path):

@@ -34,13 +34,12 @@ def test_still_water_stays_still_and_hydrostatic(device):
     of each layer of particles 2 dp thick against rho0 g (H - y) at the layer's mean height. Bounds: max
     speed 6 % of sqrt(g H), per-particle mean error 2 %, layer-mean error 5 % of rho0 g H (measured values
     are printed by ``-s``; the layer error, 1.8-3.3 %, is a slowly damped acoustic oscillation of the
-    column). No particle may enter a wall; particle count and mass are conserved
-    (constant-mass particles: none may be lost or become non-finite).
+    column). No particle may enter a wall; no particle may be lost or duplicated by the reordering (the
+    particles have equal, constant masses, so this is mass conservation).
     """
     H, dp = 0.3, 0.015
     sim = Simulation(_still_water(dp, H), device=device)
     n0 = sim.n_fluid
-    mass0 = sim.model.mass * n0
     for t in (1.0, 1.25, 1.5):
         sim.advance_to(t)
         f = sim.fluid()
@@ -62,40 +61,43 @@ def test_still_water_stays_still_and_hydrostatic(device):
         assert err.mean() < 0.02 and max(layer_err) < 0.05
         # Walls' inside faces at x = 0, x = 0.3 m, y = 0: fluid particles must stay inside.
         assert x.min() > 0.0 and x.max() < 0.3 and y.min() > 0.0
-    assert sim.model.mass * sim.n_fluid == mass0
+    # Particles are sorted and reordered every step: every original particle must still be there exactly once.
+    assert np.array_equal(np.sort(sim.state.ids.numpy()), np.arange(sim.model.n))
 
 
-def _martin_moyce_front():
-    return load_csv("martin_moyce_1952_front_n2_2.csv")
-
-
-def test_dam_break_front_against_martin_moyce(device):
+def test_dam_break_front_against_mps_and_martin_moyce(device):
     """2D collapse of a column a x 2a (a = 0.05715 m) at dp = a/20, front Z = x_max / a against
-    T = t sqrt(2 g / a) (Martin & Moyce 1952, Table 2) for T <= 2.5.
+    T = t sqrt(2 g / a), for 0.3 < T <= 2.5.
 
-    The inviscid SPH front leads the experiment at early times (the gate's release delays the measured
-    surge; every inviscid solver leads it, and the lead grows slightly with resolution): measured here
-    -2 % to +16 % at dp = a/20. Assert the lead stays within [-5 %, +20 %] and, the quantity the lag does
-    not affect, the mean front speed dZ/dT over 1.4 <= T <= 2.5 within 10 % of the experiment's.
+    References: the incompressible MPS computation of Koshizuka & Oka (1996), a converged inviscid front, and
+    the experiment of Martin & Moyce (1952, Table 2), which lags every inviscid solver by 10-20 % (the gate's
+    release delays the measured surge). Measured at this resolution: -4.2 % to -0.1 % from the MPS front
+    (bound 8 %); mean front speed dZ/dT over 1.4 <= T <= 2.5 within 0.3 % of both references' (bound 3 %:
+    a gravity 10 % too strong gives +6.7 %).
     """
     scene = load_scene(SCENES / "dam_break_2d.yaml")
     a = 0.05715
     scene.particle_spacing = a / 20
-    ref = _martin_moyce_front()
-    ref = ref[ref[:, 0] <= 2.55]
     scale = np.sqrt(2 * G / a)
-    sim = Simulation(scene, device=device)
-    z = []
-    for T, _ in ref:
-        sim.advance_to(T / scale)
-        z.append(sim.fluid()["position"][:, 0].max() / a)
-    z = np.array(z)
-    rel = (z - ref[:, 1]) / ref[:, 1]
-    assert np.all(rel > -0.05) and np.all(rel < 0.20), rel
-    sel = ref[:, 0] >= 1.4
-    speed_sim = np.polyfit(ref[sel, 0], z[sel], 1)[0]
-    speed_exp = np.polyfit(ref[sel, 0], ref[sel, 1], 1)[0]
-    assert speed_sim == pytest.approx(speed_exp, rel=0.10)
+    for name, bound in (("koshizuka_oka_1996_mps_front.csv", 0.08), ("martin_moyce_1952_front_n2_2.csv", None)):
+        ref = load_csv(name)
+        ref = ref[(ref[:, 0] > 0.3) & (ref[:, 0] <= 2.55)]
+        sim = Simulation(scene, device=device)
+        z = []
+        for T, _ in ref:
+            sim.advance_to(T / scale)
+            z.append(sim.fluid()["position"][:, 0].max() / a)
+        z = np.array(z)
+        rel = (z - ref[:, 1]) / ref[:, 1]
+        print(name, np.round(100 * rel, 2).tolist())
+        if bound is not None:
+            assert np.all(np.abs(rel) < bound), rel
+        else:  # the experiment: the lead stays within the known 10-20 % band
+            assert np.all(rel > -0.05) and np.all(rel < 0.20), rel
+        sel = ref[:, 0] >= 1.4
+        speed_sim = np.polyfit(ref[sel, 0], z[sel], 1)[0]
+        speed_ref = np.polyfit(ref[sel, 0], ref[sel, 1], 1)[0]
+        assert speed_sim == pytest.approx(speed_ref, rel=0.03)
 
 
 def _cpu_backend_available():

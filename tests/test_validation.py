@@ -23,12 +23,6 @@ def _first(metrics):
     return metrics[0][1]
 
 
-def _assert_targets(metrics):
-    """Every metric that has a target meets it (the validate command's PASS)."""
-    for name, value, target in metrics:
-        assert target is None or value <= target, name
-
-
 def test_taylor_green_decay_rate_ci(device, tmp_path):
     """Taylor-Green vortex, Re = 100, L/dp = 25 (625 particles), h = 2 dp, shifting 1.0.
     Reference: max|u| = U exp(-8 pi^2 t / Re). The decay rate's error comes from the viscous Laplacian's
@@ -52,7 +46,12 @@ def test_hydrostatic_tank_ci(device, tmp_path):
     (faces at x = 0, x = W, y = 0)."""
     sim, _rows, metrics = _case("hydrostatic_2d", 20, device, tmp_path)
     print([(m[0], round(m[1], 4)) for m in metrics])
-    _assert_targets(metrics)
+    value = {name: v for name, v, _target in metrics}
+    probes = [v for name, v in value.items() if name.startswith("pressure at y")]
+    assert len(probes) == 3 and max(probes) < 0.02  # |p - rho0 g (H - y)| / (rho0 g H)
+    assert value["max speed at 2 s / sqrt(g H)"] < 0.05
+    assert value["kinetic energy per unit volume at 2 s / (rho0 g H)"] < 1.0e-5
+    assert value["fluid particles inside a wall at 2 s (faces x = 0, x = W, y = 0)"] == 0
     x = sim.fluid()["position"]
     assert x[:, 0].min() > 0.0 and x[:, 0].max() < 0.4 and x[:, 1].min() > 0.0
 
@@ -90,7 +89,8 @@ def test_taylor_green_validation_and_convergence(tmp_path):
 def test_hydrostatic_tank_validation(tmp_path):
     """H/40 (the validation resolution): every probe within 2 % of rho0 g H (measured 1.2 %, 0.6 %, 0.2 %)."""
     _sim, _rows, metrics = _case("hydrostatic_2d", 40, "cpu", tmp_path)
-    _assert_targets(metrics)
+    probes = [v for name, v, _t in metrics if name.startswith("pressure at y")]
+    assert len(probes) == 3 and max(probes) < 0.02
 
 
 @pytest.mark.slow
@@ -98,7 +98,8 @@ def test_poiseuille_finer_resolution(tmp_path):
     """L/40: the transient within 2 % at 0.1 s and 0.2 s, the steady profile within 1 % of v0."""
     _sim, _rows, metrics = _case("poiseuille_2d", 40, "cpu", tmp_path)
     print(metrics)
-    _assert_targets(metrics)
+    errors = [v for _name, v, _t in metrics]  # L2 error / v0 at t = 0.1 s, 0.2 s and steady (1 s)
+    assert errors[0] < 0.02 and errors[1] < 0.02 and errors[2] < 0.01
 
 
 @pytest.mark.slow
