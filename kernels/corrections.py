@@ -49,11 +49,6 @@ class WallParticle:
 
 
 @wp.func
-def _walls_radius(consts: SphConstants, inputs: WallInputs):
-    return consts.kernel.support
-
-
-@wp.func
 def _walls_begin(i: int, consts: SphConstants, rec: Records, inputs: WallInputs):
     ai = rec.x_rho[i]
     q = WallParticle()
@@ -116,9 +111,7 @@ def _walls_finish(
 # The clamp p_w >= 0 keeps walls from pulling fluid (as the dynamic boundary's rho >= rho0). Rewrites
 # boundary records' density and pressure in place (their velocity stays zero: walls are at rest) and
 # writes v_w; it reads fluid records only, so the launch has no race.
-WALLS = NeighbourPass(
-    "extrapolate_walls", WallInputs, WallOutputs, _walls_radius, _walls_begin, _walls_pair, _walls_finish
-)
+WALLS = NeighbourPass("extrapolate_walls", WallInputs, WallOutputs, _walls_begin, _walls_pair, _walls_finish)
 
 
 # --- particle shifting ---------------------------------------------------------------------------------
@@ -149,11 +142,6 @@ class ShiftParticle:
     grad_c: wp.vec3
     shift_sum: wp.vec3
     div: float
-
-
-@wp.func
-def _shift_radius(consts: SphConstants, inputs: ShiftInputs):
-    return consts.kernel.support
 
 
 @wp.func
@@ -228,6 +216,4 @@ def _shift_finish(
 # step, so one bad step cannot throw a particle. The velocity is carried to the new place to first order,
 # v_i += (grad v)_i dr_i with (grad v)_i = sum_j (v_j - v_i) (x) grad_i W_ij V_j; without it shifting
 # diffuses momentum.
-SHIFT = NeighbourPass(
-    "shift_particles", ShiftInputs, ShiftOutputs, _shift_radius, _shift_begin, _shift_pair, _shift_finish
-)
+SHIFT = NeighbourPass("shift_particles", ShiftInputs, ShiftOutputs, _shift_begin, _shift_pair, _shift_finish)

@@ -6,10 +6,11 @@ A pass over neighbours is a :class:`NeighbourPass`: three device functions and t
                                                        one neighbour j with r2 = |r_ij|^2 < radius^2 (j == i
                                                        included); a_j = rec.x_rho[j], r_ij = x_i - x_j
     finish(i, q, consts, rec, inputs, outputs)         writes i's results
-and the cut-off ``radius(consts, inputs)``. :func:`neighbour_kernel` builds the kernel that runs the loop
-(cell range, row ranges, nearest image, cut-off) around them, in two variants fixed at compile time: the
-closed grid's plain clamped rows, and the periodic grid's wrapped rows and nearest images. Kernels are
-cached by (pass, variant) and each is its own compiled module, so a scene compiles only the passes it runs.
+and the cut-off ``radius(consts, inputs)`` (default: the kernel support). :func:`neighbour_kernel` builds the
+kernel that runs the loop (cell range, row ranges, nearest image, cut-off) around them, in two variants fixed
+at compile time: the closed grid's plain clamped rows, and the periodic grid's wrapped rows and nearest
+images. Kernels are cached by (pass, variant) and each is its own compiled module, so a scene compiles only
+the passes it runs.
 
 Particles are sorted by cell and reordered every step (:func:`bin_particles`, radix sort, then
 :func:`gather_records`), so a row of cells is one contiguous index range. The search reaches ``reach[0]``
@@ -115,20 +116,20 @@ class NeighbourPass:
         name: Kernel name (variants get a suffix).
         inputs: ``wp.struct`` type of the arrays and values the pass reads besides the records.
         outputs: ``wp.struct`` type of the arrays it writes.
-        radius: ``wp.func (consts, inputs) -> float``: the pair cut-off [m].
         begin: ``wp.func``; returns the pass's per-particle struct, which has ``x`` (wp.vec3) and ``active``.
         pair: ``wp.func``; returns the updated per-particle struct.
         finish: ``wp.func``; writes the outputs.
-        block_dim: Threads per block on the GPU (None: Warp's default).
+        radius: ``wp.func (consts, inputs) -> float``: the pair cut-off [m]; None: the kernel support.
+        block_dim: Threads per block on the GPU (None: 256).
     """
 
     name: str
     inputs: type
     outputs: type
-    radius: object
     begin: object
     pair: object
     finish: object
+    radius: object = None
     block_dim: int | None = None
 
 
@@ -138,6 +139,7 @@ def neighbour_kernel(spec: NeighbourPass, periodic: bool):
     particle's neighbours; ``periodic`` selects the wrapped-grid variant at compile time (the closed variant,
     plain clamped rows and no image shift, is about 10 % faster on the GPU)."""
     begin, pair, finish, radius = spec.begin, spec.pair, spec.finish, spec.radius
+    support_cut = radius is None
     inputs_t, outputs_t = spec.inputs, spec.outputs
     segments = 2 if periodic else 1
 
@@ -154,7 +156,10 @@ def neighbour_kernel(spec: NeighbourPass, periodic: bool):
         q = begin(i, consts, rec, inputs)
         if q.active:
             xi = q.x
-            r_cut = radius(consts, inputs)
+            if wp.static(support_cut):
+                r_cut = consts.kernel.support
+            else:
+                r_cut = radius(consts, inputs)
             cut2 = r_cut * r_cut
             r_search = r_cut + reach[0]
             if wp.static(periodic):
@@ -187,11 +192,11 @@ def neighbour_kernel(spec: NeighbourPass, periodic: bool):
 
 
 def launch(spec: NeighbourPass, cells, reach, consts, rec, inputs, outputs, device):
-    """Runs ``spec`` over every particle of the cell list ``cells`` (a :class:`warp_sph.cells.CellList`)."""
+    """Runs ``spec`` over every binned particle of the cell list ``cells`` (a :class:`warp_sph.cells.CellList`)."""
     kernel = neighbour_kernel(spec, bool(cells.grid.periodic))
     wp.launch(
         kernel,
-        cells.n,
+        cells.n_active,
         inputs=[cells.grid, cells.cell_start, reach, consts, rec, inputs],
         outputs=[outputs],
         device=device,
@@ -267,5 +272,5 @@ def _list_finish(i: int, q: ListParticle, consts: SphConstants, rec: Records, in
 
 
 LIST_NEIGHBOURS = NeighbourPass(
-    "list_neighbours", ListInputs, ListOutputs, _list_radius, _list_begin, _list_pair, _list_finish
+    "list_neighbours", ListInputs, ListOutputs, _list_begin, _list_pair, _list_finish, radius=_list_radius
 )

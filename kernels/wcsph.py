@@ -104,10 +104,6 @@ def rates_pass(diffusion: int, viscosity: int, wall: int) -> NeighbourPass:
     adami_laminar = laminar and wall == WALL_ADAMI
 
     @wp.func
-    def radius(consts: SphConstants, inputs: RatesInputs):
-        return consts.kernel.support
-
-    @wp.func
     def begin(i: int, consts: SphConstants, rec: Records, inputs: RatesInputs):
         ai = rec.x_rho[i]
         bi = rec.v_p[i]
@@ -200,7 +196,7 @@ def rates_pass(diffusion: int, viscosity: int, wall: int) -> NeighbourPass:
     names = {0: "none", 1: "molteni", 2: "fourtakas"}
     name = f"rates_{names[diffusion]}_{'laminar' if laminar else 'artificial'}{'_adami' if adami_laminar else ''}"
     # 128 threads: more resident blocks per SM for this register-heavy loop.
-    return NeighbourPass(name, RatesInputs, RatesOutputs, radius, begin, pair, finish, block_dim=128)
+    return NeighbourPass(name, RatesInputs, RatesOutputs, begin, pair, finish, block_dim=128)
 
 
 # --- summation density ---------------------------------------------------------------------------------
@@ -225,11 +221,6 @@ class DensityParticle:
     x: wp.vec3
     active: bool
     s: float
-
-
-@wp.func
-def _density_radius(consts: SphConstants, inputs: DensityInputs):
-    return consts.kernel.support
 
 
 @wp.func
@@ -269,9 +260,7 @@ def _density_finish(
 # floor = rho0: the clamp (as in SPlisHSPlasH's WCSPH) removes the density deficit of particles with a
 # truncated kernel at the free surface and at walls, whose negative pressure would otherwise pull them into
 # clumps and through walls.
-DENSITY = NeighbourPass(
-    "sum_density", DensityInputs, DensityOutputs, _density_radius, _density_begin, _density_pair, _density_finish
-)
+DENSITY = NeighbourPass("sum_density", DensityInputs, DensityOutputs, _density_begin, _density_pair, _density_finish)
 
 
 @wp.kernel
@@ -422,10 +411,12 @@ def check_fluid(
     ids: wp.array[int],
     count_out: wp.array[int],
     first_out: wp.array[int],
+    speed2_out: wp.array[float],
 ):
-    """Counts fluid particles with a non-finite value or outside the domain; keeps the lowest id of each.
+    """Counts fluid particles with a non-finite value or outside the domain; keeps the lowest id of each, and
+    the largest |v|^2 of the finite ones [m^2/s^2].
 
-    ``first_out`` must hold n_fluid (no particle) before the launch, ``count_out`` zeros.
+    ``first_out`` must hold n_fluid (no particle) before the launch, ``count_out`` and ``speed2_out`` zeros.
     """
     i = wp.tid()
     pid = ids[i]
@@ -437,7 +428,9 @@ def check_fluid(
     if not wp.isfinite(s):
         wp.atomic_add(count_out, CHECK_NONFINITE, 1)
         wp.atomic_min(first_out, CHECK_NONFINITE, pid)
-    elif (
+        return
+    wp.atomic_max(speed2_out, 0, wp.dot(vi, vi))
+    if (
         xi[0] < consts.domain_min[0]
         or xi[1] < consts.domain_min[1]
         or xi[2] < consts.domain_min[2]

@@ -10,7 +10,7 @@ material: {density: 1000.0, viscosity: 1.0e-6}
 solver:
   kernel: wendland_c2
   smoothing_ratio: 1.3            # h / dp
-  sound_speed: auto               # 10 sqrt(g 2a) = 10.6 m/s
+  sound_speed: auto               # 10 x the surge 2 sqrt(g 2a) = 21.2 m/s (Mach 0.1)
   density_diffusion: 0.1
   artificial_viscosity: 0.01
   viscosity_model: artificial

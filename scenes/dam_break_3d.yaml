@@ -11,7 +11,7 @@ material: {density: 1000.0, viscosity: 1.0e-6}
 solver:
   kernel: wendland_c2
   smoothing_ratio: 1.3
-  sound_speed: auto               # 10 sqrt(g 0.55) = 23.2 m/s
+  sound_speed: auto               # 10 x the surge 2 sqrt(g 0.55) = 46.5 m/s (Mach 0.1)
   density_diffusion: 0.1
   artificial_viscosity: 0.01
   cfl: 0.2
@@ -21,13 +21,17 @@ boundaries:
   - {type: tank, min: [0.0, 0.0, 0.0], max: [3.22, 1.0, 1.0], open_top: false}
   - {type: box, min: [0.6635, 0.2985, 0.0], max: [0.8245, 0.7015, 0.161]}
 time: {end: 1.5}
-output: {directory: out/dam_break_3d, fps: 20, formats: [vtk, usd]}
-# SPHERIC Test 2's gauges (Kleefsman et al. 2005): water heights H1-H4 on the tank's centre line and the
-# pressure sensors P1 (z = 0.021 m) and P3 (z = 0.101 m) on the box's face towards the water.
+output: {directory: out/dam_break_3d, fps: 20, formats: [vtk, usd], probe_fps: 1000}
+# SPHERIC Test 2's gauges (Kleefsman et al. 2005), sampled at 1 kHz as in the experiment: water heights H1-H4
+# on the tank's centre line and the pressure sensors P1 (z = 0.021 m) and P3 (z = 0.101 m) on the box's face
+# towards the water (outward normal +x), read h off the face and averaged over 5 ms (the acoustic noise of
+# weakly-compressible SPH has periods of about h / c0 = 1 ms; the raw series is written as P1_raw, P3_raw).
 probes:
   - {type: height, position: [0.496, 0.5, 0.0], name: H1}
   - {type: height, position: [0.992, 0.5, 0.0], name: H2}
   - {type: height, position: [1.488, 0.5, 0.0], name: H3}
   - {type: height, position: [2.638, 0.5, 0.0], name: H4}
-  - {type: pressure, point: [0.8245, 0.5, 0.021], name: P1}
-  - {type: pressure, point: [0.8245, 0.5, 0.101], name: P3}
+  - {type: pressure, point: [0.8245, 0.5, 0.021], normal: [1.0, 0.0, 0.0], name: P1,
+     filter: {type: moving_average, window: 0.005}}
+  - {type: pressure, point: [0.8245, 0.5, 0.101], normal: [1.0, 0.0, 0.0], name: P3,
+     filter: {type: moving_average, window: 0.005}}

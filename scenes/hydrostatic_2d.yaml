@@ -15,6 +15,7 @@ solver:
   smoothing_ratio: 2.0
   boundary_model: adami
   sound_speed: auto               # 10 sqrt(g H) = 19.8 m/s
+  expected_max_speed: 1.9809089   # sqrt(g H) [m/s]: still water does not surge
 fluid_blocks:
   - {min: [0.0, 0.0], max: [0.4, 0.4]}
 boundaries:

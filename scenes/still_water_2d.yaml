@@ -10,6 +10,7 @@ solver:
   kernel: wendland_c2
   smoothing_ratio: 1.3
   sound_speed: auto               # 10 sqrt(g H) = 24.8 m/s
+  expected_max_speed: 2.4761361   # sqrt(g H) [m/s]: still water does not surge
   density_diffusion: 0.1
   artificial_viscosity: 0.01
   cfl: 0.2

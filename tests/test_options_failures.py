@@ -1,5 +1,6 @@
 """Solver options beyond the defaults, and runs that become unphysical stopping with a clear message."""
 
+import json
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -194,3 +195,52 @@ def test_shifting_keeps_a_free_surface_in_place(device):
     print(f"top row {(top - (h - dp / 2)) / dp:+.3f} dp from its start, mean height {y.mean() / (h / 2):.4f} H/2")
     assert abs(top - (h - dp / 2)) < 0.5 * dp
     assert y.mean() == pytest.approx(h / 2, rel=0.01)
+
+
+def _thrown(fraction):
+    """TINY plus one particle thrown up through the open top of the tank (50 + 1 fluid particles)."""
+    data = _set(
+        TINY, "fluid_blocks", TINY["fluid_blocks"] + [{"min": [0.1, 0.17], "max": [0.11, 0.18], "velocity": [0.0, 3.0]}]
+    )
+    data = _set(data, "stop", {"escaped_fraction": fraction})
+    return _set(data, "output.formats", ["vtk"])
+
+
+def test_an_escaped_particle_is_removed_and_the_run_goes_on(tmp_path):
+    """One particle of 51 leaves the domain: it is removed (counted in the progress line, the summary and
+    run.json, its last state in escaped.csv), the others run to the end, exit 0."""
+    scene = tmp_path / "thrown.yaml"
+    scene.write_text(yaml.safe_dump(_thrown(0.05)))
+    r = run_cli(scene, "--device", "cpu")
+    assert r.returncode == 0, r.stderr
+    assert "1 fluid particle(s) left the domain and were removed" in r.stderr and "(1 escaped: escaped.csv)" in r.stdout
+    out = tmp_path / "out" / "tiny_cli"
+    info = json.loads((out / "run.json").read_text())
+    assert info["escaped"] == 1 and info["simulated_time"] == pytest.approx(0.04)
+    rows = np.loadtxt(out / "escaped.csv", delimiter=",", skiprows=1, ndmin=2)
+    assert rows.shape == (1, 7) and rows[0, 1] == 50 and rows[0, 3] > 0.2  # id 50, above the domain's top
+    last = sorted(out.glob("tiny_cli_0*.vtp"))[-1]
+    pv = pytest.importorskip("pyvista")
+    assert pv.read(last).n_points == 50
+
+
+def test_too_many_escaped_particles_stop_the_run(tmp_path):
+    """Above stop.escaped_fraction the run stops (exit 1) with the message, frames written so far intact."""
+    scene = tmp_path / "thrown.yaml"
+    scene.write_text(yaml.safe_dump(_thrown(0.01)))
+    r = run_cli(scene, "--device", "cpu")
+    assert r.returncode == 1 and "more than stop.escaped_fraction = 0.01" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+    assert ET.parse(tmp_path / "out" / "tiny_cli" / "tiny_cli.pvd").getroot().findall("./Collection/DataSet")
+
+
+def test_mach_above_a_tenth_warns_once(tmp_path):
+    """A sound speed far too low for the flow (c0 = 2 m/s for a surge of about 1 m/s) warns once, naming the
+    key to change; the run.json records the largest Mach number seen."""
+    data = _set(TINY, "solver", dict(TINY["solver"], sound_speed=2.0))
+    scene = tmp_path / "slow_sound.yaml"
+    scene.write_text(yaml.safe_dump(_set(data, "output.formats", [])))
+    r = run_cli(scene, "--device", "cpu", "--end-time", "0.1")
+    assert r.stderr.count("warning: at t = ") == 1 and "solver.expected_max_speed" in r.stderr, r.stderr
+    info = json.loads((tmp_path / "out" / "tiny_cli" / "run.json").read_text())
+    assert info["max_mach"] > 0.1

@@ -116,7 +116,8 @@ def test_rates_equal_brute_force(option, device, tmp_path):
     """drho/dt and dv/dt of every particle (fluid and wall) and the stable-step bound equal the equations
     evaluated over all pairs in float64, for each scheme option: relative to the largest value, within
     1e-5 (fp32 sums of ~20 terms: measured up to 4.7e-6) for accelerations and density rates alike."""
-    data = _set(TINY, "solver", dict(TINY["solver"], **option))
+    # c0 = 10 m/s (Mach 0.1 for the 1 m/s of the column's collapse); the disordered velocities scale with it.
+    data = _set(TINY, "solver", dict(TINY["solver"], sound_speed=10.0, **option))
     data = _set(data, "material.viscosity", 1.0e-3)  # a laminar term well above round-off
     sim = Simulation(load_scene(data, base_dir=tmp_path), device=device)
     x, v, rho = _disordered(sim)

@@ -57,19 +57,29 @@ def test_hydrostatic_tank_ci(device, tmp_path):
 
 
 def test_spheric2_writes_gauges_ci(tmp_path):
-    """SPHERIC Test 2 at a very coarse dp = 0.1 m to t = 1.5 s: the run completes and probes.csv holds the
-    four water-height gauges and the two pressure points, sampled at 100 Hz, with the water reaching the box
-    (P1, on its face at z = 0.021 m, reads a positive pressure after the surge arrives at about 0.4 s)."""
+    """SPHERIC Test 2 at a very coarse dp = 0.1 m to t = 1.5 s against the MARIN experiment: the run completes
+    without an escaped particle, probes.csv holds the four height gauges and the two wall sensors (filtered
+    and raw) at 1 kHz, and the comparison's metrics come out as measured at this spacing (bounds about twice
+    the measured error): H4, the still column's fall, within 4 cm on average (measured 1.9 cm); the front
+    wets H3 inside the experiment's bracket (0.2-0.42 s; measured 0.31 s); P1's pressure rise within 0.17 s
+    of the experiment's 0.396 s (measured 0.086 s late: at dp = 0.1 m the surge is 2 particles deep)."""
     import csv
 
-    sim, *_ = CASES["spheric2_3d"][0](10, "cpu", tmp_path)
+    sim, _rows, metrics = _case("spheric2_3d", 10, "cpu", tmp_path)
     with open(tmp_path / "probes.csv") as f:
         rows = list(csv.DictReader(f))
-    assert set(rows[0]) >= {"time", "H1", "H2", "H3", "H4", "P1", "P3"}
+    assert set(rows[0]) >= {"time", "H1", "H2", "H3", "H4", "P1", "P1_raw", "P3", "P3_raw"}
     t = np.array([float(r["time"]) for r in rows])
-    assert t[-1] == pytest.approx(1.5, abs=0.011) and len(t) >= 150
-    p1 = np.array([float(r["P1"]) if r["P1"] not in ("", "nan") else 0.0 for r in rows])
-    assert p1[t > 0.8].max() > 0.0 and sim.time == pytest.approx(1.5)
+    assert t[-1] == pytest.approx(1.5, abs=1e-9) and len(t) == 1501
+    print(metrics)
+
+    def metric(prefix):
+        return next(v for name, v, _t in metrics if name.startswith(prefix))
+
+    assert metric("H4: mean absolute") < 0.04
+    assert 0.2 <= metric("H3: arrival") <= 0.42
+    assert metric("P1: impact") < 0.17
+    assert len(sim.escaped) == 0 and sim.time == pytest.approx(1.5)
 
 
 # --- validation resolution ----------------------------------------------------------------------------

@@ -205,6 +205,38 @@ def check_size(scene: Scene, device) -> int:
     return n
 
 
+# c0 = MACH_FACTOR x the fastest expected speed keeps the Mach number at 0.1, so density varies by about 1 %.
+MACH_FACTOR = 10.0
+
+
+def sound_speed(scene: Scene, fluid_height: float, fluid_top: float, vel: np.ndarray, up: int) -> tuple:
+    """The reference speed of sound c0 [m/s] and why it was chosen.
+
+    ``solver.sound_speed`` if given, else 10 x ``solver.expected_max_speed``, whose auto value is the fastest
+    speed a gravity-driven flow of this scene can reach: the larger of the dam-break surge front 2 sqrt(g H)
+    (Ritter's solution, H the highest fluid column), free fall sqrt(2 g dz) from the highest fluid to the
+    domain's floor, and the largest initial speed.
+    """
+    s = scene.solver
+    if s.sound_speed != "auto":
+        return float(s.sound_speed), "solver.sound_speed"
+    if s.expected_max_speed != "auto":
+        vmax = float(s.expected_max_speed)
+        return MACH_FACTOR * vmax, f"auto: {MACH_FACTOR:g} x solver.expected_max_speed = {vmax:.4g} m/s (Mach 0.1)"
+    g = float(np.linalg.norm(scene.gravity))
+    surge = 2.0 * math.sqrt(g * fluid_height)
+    drop = fluid_top - scene.domain.min[up]
+    fall = math.sqrt(2.0 * g * max(drop, 0.0))
+    v0 = float(np.max(np.linalg.norm(vel, axis=1))) if len(vel) else 0.0
+    vmax = max(surge, fall, v0)
+    reason = (
+        f"auto: {MACH_FACTOR:g} x the fastest expected speed {vmax:.3g} m/s for Mach 0.1 (largest of the surge "
+        f"2 sqrt(g H) = {surge:.3g}, free fall sqrt(2 g dz) = {fall:.3g}, initial |v0| = {v0:.3g} m/s); set "
+        "solver.expected_max_speed or solver.sound_speed to change it"
+    )
+    return MACH_FACTOR * vmax, reason
+
+
 def build(scene: Scene) -> Model:
     """Generates the particles of a validated scene and derives the solver constants.
 
@@ -251,14 +283,7 @@ def build(scene: Scene) -> Model:
 
     heights = [b[1][up] - b[0][up] for b in blocks]
     fluid_height = max(max(b[1][up] for b in blocks) - min(b[0][up] for b in blocks), max(heights))
-    gmag = float(np.linalg.norm(g))
-    if scene.solver.sound_speed == "auto":
-        vmax = float(np.max(np.linalg.norm(vel, axis=1))) if len(vel) else 0.0
-        c0 = 10.0 * max(math.sqrt(gmag * fluid_height), vmax)
-        c0_reason = f"auto: 10 max(sqrt(g H), |v0|) with H = {fluid_height:.4g} m, |v0| = {vmax:.4g} m/s"
-    else:
-        c0 = float(scene.solver.sound_speed)
-        c0_reason = "solver.sound_speed"
+    c0, c0_reason = sound_speed(scene, fluid_height, max(b[1][up] for b in blocks), vel, up)
     b_tait = rho0 * c0 * c0 / GAMMA
 
     def pad(a, fill=0.0):

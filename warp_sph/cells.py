@@ -75,6 +75,7 @@ class CellList:
             )
         self.device = device
         self.n = n
+        self.n_active = n  # particles binned by build (the first n_active)
         self.n_cells = n_cells
         self.cells_per_support = k
         g = CellGrid()
@@ -99,16 +100,16 @@ class CellList:
         self._end_bit = max(1, int(n_cells).bit_length())
 
     def build(self, positions: wp.array):
-        """Bins ``positions`` (n,) and sorts them by cell (stable, so deterministic)."""
+        """Bins the first ``n_active`` of ``positions`` (n,) and sorts them by cell (stable, so deterministic)."""
         self._count.zero_()
         wp.launch(
             kn.bin_particles,
-            self.n,
+            self.n_active,
             inputs=[self.grid, positions],
             outputs=[self._keys, self._values, self._count],
             device=self.device,
         )
-        wp.utils.radix_sort_pairs(self._keys, self._values, self.n, end_bit=self._end_bit)
+        wp.utils.radix_sort_pairs(self._keys, self._values, self.n_active, end_bit=self._end_bit)
         wp.utils.array_scan(self._count, self.cell_start, inclusive=False)
 
     @property

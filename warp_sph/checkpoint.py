@@ -29,12 +29,15 @@ def save(sim, directory, frame: int) -> pathlib.Path:
         "frame": int(frame),
         "steps": int(sim.steps),
         "wall_time": float(sim.wall_time),
+        "n_active": int(sim.scheme.n_active),
+        "max_speed": float(sim.max_speed),
     }
     buf = io.BytesIO()
     arrays = {name: arr.numpy() for name, arr in sim.state.arrays().items()}
     np.savez(
         buf,
         **arrays,
+        escaped=np.array(sim.escaped, dtype=np.float64).reshape(len(sim.escaped), 3 + 2 * sim.model.dimensions),
         clock=np.array([sim.time, sim.dt], dtype=np.float64),
         meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8),
     )
@@ -50,9 +53,9 @@ def latest(directory) -> pathlib.Path | None:
 
 
 def load(path):
-    """Reads a checkpoint: returns ``(meta, arrays)`` with the state's arrays (``position``, ``velocity``,
-    ``density``, ``ids`` and, for the Verlet scheme, ``velocity_prev``, ``density_prev``) and
-    ``clock`` = [time, dt]."""
+    """Reads a checkpoint: returns ``(meta, arrays)`` with the state's arrays (``x``, ``v``, ``rho``, ``ids``
+    and, for the Verlet scheme, ``v_prev``, ``rho_prev``), ``clock`` = [time, dt] and ``escaped`` (one row per
+    removed particle: time, id, x, v, rho)."""
     with np.load(path) as z:
         arrays = {k: z[k] for k in z.files if k != "meta"}
         meta = json.loads(bytes(z["meta"]).decode())

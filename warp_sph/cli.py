@@ -91,10 +91,11 @@ class Progress:
         frac = sim.time / self.end if self.end > 0 else 1.0
         eta = elapsed * (1.0 - frac) / frac if frac > 0 else float("nan")
         eta_s = time.strftime("%H:%M:%S", time.gmtime(eta)) if eta == eta else "--:--:--"
-        n = sim.n_fluid + sim.n_boundary
+        n = sim.n_fluid + sim.n_boundary - len(sim.escaped)
+        escaped = f"  escaped {len(sim.escaped)}" if sim.escaped else ""
         print(
             f"frame {frame:4d}/{self.n_frames}  t = {sim.time:.4f}/{self.end:g} s  particles {n}  "
-            f"steps {sim.steps} ({_sig(rate)}/s)  ETA {eta_s}{self.extra(sim)}",
+            f"steps {sim.steps} ({_sig(rate)}/s)  ETA {eta_s}{escaped}{self.extra(sim)}",
             file=self.stream,
             flush=True,
         )
@@ -243,13 +244,16 @@ def run(scene, args) -> int:
         status, reason = 130, "interrupted"
     summary = dict(sim.summary(), status=reason)
     writer.close(summary)
+    sim.write_escaped(out_dir)
     if probes is not None:
         probes.close()
     rate = sim.steps * (sim.n_fluid + sim.n_boundary) / sim.wall_time if sim.wall_time > 0 else 0.0
     print(
         f"{scene.name} {reason}: {sim.time:.6g} s simulated in {sim.steps} steps and {sim.wall_time:.1f} s of wall "
         f"time on {sim.device} ({_sig(sim.steps / max(sim.wall_time, 1e-9))} steps/s, {rate:.3g} particle-steps/s); "
-        f"{sim.n_fluid} fluid and {sim.n_boundary} boundary particles; {writer.frames} frame(s) written to "
+        f"{sim.n_fluid} fluid and {sim.n_boundary} boundary particles"
+        + (f" ({len(sim.escaped)} escaped: escaped.csv)" if sim.escaped else "")
+        + f"; {writer.frames} frame(s) written to "
         f"{out_dir}."
     )
     return status

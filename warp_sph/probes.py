@@ -4,15 +4,27 @@ Each probe is one column (time first):
     front           largest fluid coordinate along an axis [m]
     pressure        pressure at a point, Shepard-interpolated from fluid particles:
                     p(x) = sum_j V_j p_j W(x - x_j) / sum_j V_j W(x - x_j), V_j = m / rho_j [Pa]
-                    (empty where no fluid particle is within the kernel support)
-    height          free-surface height at a horizontal position: the highest point of the vertical line
-                    there where the fluid volume fraction sum_j V_j W(x - x_j) is at least 1/2 [m]
+                    (empty where no fluid particle is within the kernel support). With ``normal`` (the wall's
+                    outward normal, into the fluid) it is a wall sensor: the point is on the wall face and
+                    the pressure is read at ``half_support`` (h, about 1.3 dp) off the wall along the normal,
+                    where at least half of the kernel support lies in the fluid (on the face itself the wall
+                    particles, which carry no fluid pressure, would fill half of it), then carried back to
+                    the face with the hydrostatic term p_face = p + rho0 g . (x_face - x); with ``diameter``
+                    it is averaged over the sensor's face (a disc in 3D, a segment in 2D), as a transducer
+                    integrates over its membrane. ``filter`` smooths the written column (the raw value
+                    goes to NAME_raw): ``moving_average`` over the last ``window`` seconds, or ``lowpass``,
+                    a first-order filter with time constant ``window``.
+    height          free-surface height at a horizontal position: the top of the water column standing on
+                    the floor there, i.e. the highest point of the connected run of the vertical line,
+                    starting at most one kernel support above the floor, where the fluid volume fraction
+                    sum_j V_j W(x - x_j) is at least 1/2 [m] (a splash above the column is not the surface)
     kinetic_energy  sum_j m v_j^2 / 2 [J] (per metre of depth in 2D)
     mass            sum_j m [kg]
     max_velocity    max_j |v_j| [m/s]
 """
 
 import math
+from collections import deque
 
 import numpy as np
 
@@ -66,7 +78,7 @@ class Probes:
             if p.type == "front":
                 out.append(float(x[:, "xyz".index(p.axis)].max()))
             elif p.type == "pressure":
-                out.append(self._pressure(np.array(p.point), x, rho, f["pressure"].astype(np.float64)))
+                out.append(self._pressure(p, x, rho, f["pressure"].astype(np.float64)))
             elif p.type == "height":
                 out.append(self._height(np.array(p.position), x, rho))
             elif p.type == "kinetic_energy":
@@ -83,7 +95,46 @@ class Probes:
         near = r < m.support
         return near, _kernel_values(self.sim, r[near])
 
-    def _pressure(self, point, x, rho, pressure):
+    def _pressure(self, p, x, rho, pressure):
+        """Pressure probe ``p``: a point, or a wall sensor (normal, diameter), see the module docstring."""
+        point = np.array(p.point, dtype=np.float64)
+        normal = getattr(p, "normal", None)
+        if normal is None or not np.any(normal):  # no normal (the zero vector): a point probe
+            return self._interpolate(point, x, rho, pressure)
+        m = self.sim.model
+        n = np.array(normal, dtype=np.float64)
+        n /= np.linalg.norm(n)
+        offset = m.half_support
+        g = m.gravity[: m.dimensions]
+        values = []
+        for face in self._face_points(point, n, float(getattr(p, "diameter", 0.0) or 0.0)):
+            probe = face + offset * n
+            value = self._interpolate(probe, x, rho, pressure)
+            values.append(value + m.rho0 * float(np.dot(g, face - probe)))
+        values = np.array(values)
+        return float(np.mean(values)) if np.all(np.isfinite(values)) else math.nan
+
+    def _face_points(self, centre, normal, diameter):
+        """Points covering a sensor face of ``diameter`` centred on ``centre`` (area-weighted: a square lattice
+        of spacing dp/4 cut to the disc in 3D, to the segment in 2D); the centre alone for a point sensor."""
+        m = self.sim.model
+        radius = 0.5 * diameter
+        if radius <= 0.0:
+            return [centre]
+        d = m.dimensions
+        # Two (3D) or one (2D) unit vectors spanning the face.
+        helper = np.eye(d)[int(np.argmin(np.abs(normal)))]
+        t1 = helper - np.dot(helper, normal) * normal
+        t1 /= np.linalg.norm(t1)
+        step = 0.25 * m.dp
+        k = int(np.ceil(radius / step))
+        ticks = step * np.arange(-k, k + 1)
+        if d == 2:
+            return [centre + a * t1 for a in ticks if abs(a) <= radius + 1e-12]
+        t2 = np.cross(normal, t1)
+        return [centre + a * t1 + b * t2 for a in ticks for b in ticks if a * a + b * b <= radius * radius + 1e-12]
+
+    def _interpolate(self, point, x, rho, pressure):
         near, w = self._weights(point, x)
         vol = self.sim.model.mass / rho[near]
         s = np.sum(vol * w)
@@ -92,36 +143,87 @@ class Probes:
     def _height(self, position, x, rho):
         m = self.sim.model
         up = m.up_axis
+        floor = float(m.domain_min[up])
         horizontal = [a for a in range(m.dimensions) if a != up]
         column = np.all([np.abs(x[:, a] - position[a]) < m.support for a in horizontal], axis=0)
         if not np.any(column):
-            return float(m.domain_min[up])
+            return floor
         xc, vol = x[column], m.mass / rho[column]
         top = xc[:, up].max() + m.support
-        ys = np.arange(m.domain_min[up], top, 0.25 * m.dp)
+        ys = np.arange(floor, top, 0.25 * m.dp)
         pts = np.repeat(position[None, : m.dimensions].astype(np.float64), len(ys), axis=0)
         pts[:, up] = ys
         r = np.linalg.norm(pts[:, None, :] - xc[None, :, :], axis=2)
         w = _kernel_values(self.sim, r).reshape(r.shape)
-        fraction = w @ vol
-        wet = np.flatnonzero(fraction >= 0.5)
-        return float(ys[wet[-1]]) if len(wet) else float(m.domain_min[up])
+        wet = (w @ vol) >= 0.5
+        # The column standing on the floor: its first wet point lies within one support of the floor (the
+        # fraction is 1/2 at a wall face, less below it); the surface is the end of that wet run.
+        first = int(np.argmax(wet)) if wet.any() else len(wet)
+        if first >= len(wet) or ys[first] > floor + m.support:
+            return floor
+        dry = np.flatnonzero(~wet[first:])
+        last = first + (int(dry[0]) - 1 if len(dry) else len(wet) - first - 1)
+        return float(ys[last])
+
+
+class _Filter:
+    """A causal filter of one probe column: ``moving_average`` over ``window`` s or first-order ``lowpass``
+    with time constant ``window`` s."""
+
+    def __init__(self, kind: str, window: float):
+        self.kind, self.window = kind, float(window)
+        self.samples = deque()
+        self.state = None
+        self.last_t = None
+
+    def __call__(self, t: float, value: float) -> float:
+        if not math.isfinite(value):
+            return value
+        if self.kind == "moving_average":
+            self.samples.append((t, value))
+            while self.samples and self.samples[0][0] < t - self.window - 1e-12:
+                self.samples.popleft()
+            return float(np.mean([v for _, v in self.samples]))
+        if self.state is None:
+            self.state = value
+        else:
+            a = 1.0 - math.exp(-(t - self.last_t) / self.window)
+            self.state += a * (value - self.state)
+        self.last_t = t
+        return float(self.state)
 
 
 class ProbeWriter:
-    """Streams probe samples to ``DIR/probes.csv`` (one line per sample, flushed)."""
+    """Streams probe samples to ``DIR/probes.csv`` (one line per sample, flushed). A probe with a ``filter``
+    writes its filtered value under its name and the raw one under ``NAME_raw``."""
 
     def __init__(self, sim, directory, resume: bool = False):
+        import pathlib
+
         self.probes = Probes(sim)
-        self.path = directory / "probes.csv"
+        self.path = pathlib.Path(directory) / "probes.csv"
+        self.filters = {}
+        names = []
+        for k, (spec, name) in enumerate(zip(self.probes.specs, self.probes.names, strict=True)):
+            names.append(name)
+            flt = getattr(spec, "filter", None)
+            if flt is not None:
+                self.filters[k] = _Filter(flt.type, flt.window)
+                names.append(f"{name}_raw")
+        self.header = ",".join(["time"] + names)
         mode = "a" if resume and self.path.exists() else "w"
         self._file = open(self.path, mode, encoding="utf-8")  # noqa: SIM115 - kept open for the whole run
         if mode == "w":
-            self._file.write(self.probes.header() + "\n")
+            self._file.write(self.header + "\n")
         self._file.flush()
 
     def __call__(self, sim):
-        values = self.probes.sample()
+        values = []
+        for k, v in enumerate(self.probes.sample()):
+            if k in self.filters:
+                values += [self.filters[k](sim.time, v), v]
+            else:
+                values.append(v)
         self._file.write(",".join([f"{sim.time:.9g}"] + ["" if v != v else f"{v:.9g}" for v in values]) + "\n")
         self._file.flush()
 

@@ -287,10 +287,14 @@ def _check_geometry(scene: Scene, source: str):
             f"gives a support radius of {support:g} dp for {s.kernel} (support {info.support:g} h); "
             f"it must lie in [1.5, 8] dp, got {s.smoothing_ratio!r}",
         )
-    if s.sound_speed == "auto":
+    if s.sound_speed == "auto" and s.expected_max_speed == "auto":
         g = math.sqrt(sum(c * c for c in scene.gravity))
         vmax = max(math.sqrt(sum(c * c for c in b.velocity)) for b in scene.fluid_blocks)
         if g == 0.0 and vmax == 0.0:
-            fail("solver.sound_speed", "auto needs gravity or an initial velocity to scale from; give a number [m/s]")
+            fail(
+                "solver.sound_speed",
+                "auto needs gravity, an initial velocity or solver.expected_max_speed to scale from; "
+                "give a number [m/s]",
+            )
     if scene.name == "":
         scene.name = pathlib.Path(source).stem if source != "scene" else "scene"

@@ -115,7 +115,18 @@ SCENE = Key(
                 ),
                 "sound_speed": Key(
                     "float",
-                    "reference speed of sound c0; auto = 10 max(sqrt(|g| H), |v0|), H the highest fluid column",
+                    "reference speed of sound c0; auto = 10 expected_max_speed (Mach 0.1)",
+                    default="auto",
+                    unit="m/s",
+                    low=0.0,
+                    low_open=True,
+                    auto=True,
+                ),
+                "expected_max_speed": Key(
+                    "float",
+                    "fastest fluid speed the flow will reach, for the auto sound speed; auto = the largest of "
+                    "the dam-break surge 2 sqrt(|g| H) (H the highest fluid column), free fall sqrt(2 |g| dz) "
+                    "from the highest fluid to the domain's floor, and the initial |v0|",
                     default="auto",
                     unit="m/s",
                     low=0.0,
@@ -233,6 +244,21 @@ SCENE = Key(
                 ),
             },
         ),
+        "stop": Key(
+            "section",
+            "when a run stops early",
+            default={},
+            keys={
+                "escaped_fraction": Key(
+                    "float",
+                    "fluid particles leaving the domain are removed (counted, last state kept in escaped.csv); "
+                    "the run stops once more than this fraction of the fluid has left",
+                    default=1.0e-3,
+                    low=0.0,
+                    high=1.0,
+                ),
+            },
+        ),
         "probes": Key(
             "variants",
             "measurements written to probes.csv during the run (time in the first column)",
@@ -245,7 +271,40 @@ SCENE = Key(
                     "name": Key("str", "column name (default: front_AXIS)", default=""),
                 },
                 "pressure": {
-                    "point": Key("vector", "where: pressure interpolated from fluid particles (Shepard)", unit="m"),
+                    "point": Key(
+                        "vector",
+                        "where: pressure interpolated from fluid particles (Shepard); on the wall face "
+                        "for a wall sensor",
+                        unit="m",
+                    ),
+                    "normal": Key(
+                        "vector",
+                        "wall sensor: the wall's outward normal (into the fluid); the pressure is read h off the "
+                        "wall and carried back to the face hydrostatically (zero: a point probe)",
+                        default=None,
+                    ),
+                    "diameter": Key(
+                        "float",
+                        "wall sensor: diameter of its face, averaged over (0: a point)",
+                        default=0.0,
+                        unit="m",
+                        low=0.0,
+                    ),
+                    "filter": Key(
+                        "section",
+                        "time filter of the written column (the raw value goes to NAME_raw)",
+                        default=None,
+                        keys={
+                            "type": Key(
+                                "choice",
+                                "moving_average or lowpass (first order)",
+                                choices=("moving_average", "lowpass"),
+                            ),
+                            "window": Key(
+                                "float", "averaging window or time constant", unit="s", low=0.0, low_open=True
+                            ),
+                        },
+                    ),
                     "name": Key("str", "column name (default: pressure_K)", default=""),
                 },
                 "height": {

@@ -1,6 +1,8 @@
 """The public driver: a scene built on a device, advanced step by step or to a time, read as NumPy."""
 
 import math
+import pathlib
+import sys
 import time as _time
 
 import numpy as np
@@ -82,12 +84,13 @@ class Simulation:
         self.dt = self.scheme.stable_dt()
         self.wall_time = 0.0
         self.resumed_frame = None
+        self.escaped = []  # (time, id, x, v, rho) of each fluid particle removed for leaving the domain
+        self.max_speed = 0.0  # fastest fluid speed seen by the checks [m/s]
+        self._mach_warned = False
 
     @classmethod
     def from_checkpoint(cls, path, device=None) -> "Simulation":
         """Rebuilds a simulation from a checkpoint written by :func:`warp_sph.checkpoint.save`."""
-        import pathlib
-
         from warp_sph import checkpoint
 
         meta, arrays = checkpoint.load(path)
@@ -103,6 +106,9 @@ class Simulation:
         sim.scheme.steps_taken = sim.steps
         sim.wall_time = float(meta["wall_time"])
         sim.resumed_frame = int(meta["frame"])
+        sim.scheme.set_active(int(meta.get("n_active", sim.model.n)))
+        sim.max_speed = float(meta.get("max_speed", 0.0))
+        sim.escaped = [tuple(row) for row in arrays.get("escaped", np.zeros((0, 0))).tolist()]
         return sim
 
     # --- sizes ---------------------------------------------------------------------------------------
@@ -181,41 +187,85 @@ class Simulation:
 
     # --- checks --------------------------------------------------------------------------------------
     def check(self):
-        """Raises :class:`SimulationError` if any fluid value is non-finite or a particle left the domain."""
-        bad, first_bad, out, first_out = self.scheme.check(self.state)
+        """Stops the run on non-finite values; removes fluid particles that left the domain and stops only when
+        more than ``stop.escaped_fraction`` of the fluid has; warns once when the Mach number passes 0.1.
+
+        Raises:
+            SimulationError: saying when, where and the likely cause.
+        """
+        bad, first_bad, out, first_out, speed = self.scheme.check(self.state)
+        self.max_speed = max(self.max_speed, speed)
+        if speed > 0.1 * self.model.c0 and not self._mach_warned:
+            self._mach_warned = True
+            print(
+                f"warning: at t = {self.time:.6g} s the fastest fluid particle moves at {speed:.3g} m/s, Mach "
+                f"{speed / self.model.c0:.2f} > 0.1 for c0 = {self.model.c0:.3g} m/s: densities err by more than "
+                "1 % and walls may leak; raise solver.expected_max_speed (or solver.sound_speed)",
+                file=sys.stderr,
+                flush=True,
+            )
         if bad == 0 and out == 0:
             return
-        x = self.fluid()["position"]
-        x = np.concatenate([x, np.zeros((len(x), 3 - x.shape[1]), x.dtype)], axis=1)
         where = f"at t = {self.time:.6g} s, step {self.steps}"
         cause = (
             f"the time step ({self.dt:.3g} s) may be too large for the sound speed c0 = {self.model.c0:.3g} m/s, "
-            "or the scene's velocities exceed what c0 resolves (Mach > 0.1); raise solver.sound_speed or lower "
-            "solver.cfl"
+            "or the scene's velocities exceed what c0 resolves (Mach > 0.1); raise solver.expected_max_speed or "
+            "solver.sound_speed, or lower solver.cfl"
         )
         if bad:
-            ids = self._first_ids(~np.isfinite(x).all(axis=1), first_bad)
+            x, _v, _rho, ids = self._active_host()
+            nonfinite = (ids < self.n_fluid) & ~np.isfinite(x).all(axis=1)
+            first = np.sort(ids[nonfinite])[:3].tolist() or [first_bad]
             raise SimulationError(
                 f"simulation blew up {where}: {bad} fluid particle(s) have non-finite position, velocity or "
-                f"density (first ids {ids}); likely cause: {cause}"
+                f"density (first ids {first}); likely cause: {cause}"
             )
+        self._remove_escaped(where, cause)
+
+    def _active_host(self):
+        """Host copies of the active particles' x, v, rho and ids (state order)."""
+        n = self.scheme.n_active
+        st = self.state
+        return st.x.numpy()[:n].copy(), st.v.numpy()[:n].copy(), st.rho.numpy()[:n].copy(), st.ids.numpy()[:n].copy()
+
+    def _remove_escaped(self, where, cause):
+        """Moves fluid particles outside the domain behind the active ones (they no longer take part), keeps
+        their last state in :attr:`escaped`, and stops the run if too many have escaped."""
         d = self.model.dimensions
         lo, hi = self.model.domain_min[:d], self.model.domain_max[:d]
-        mask = np.any((x[:, :d] < lo) | (x[:, :d] > hi), axis=1)
-        ids = self._first_ids(mask, first_out)
-        sample = "; ".join(f"{i}: {np.round(x[i, :d].astype(float), 5).tolist()}" for i in ids)
-        inside = x[mask][:, :d].astype(float)
-        box = np.round(inside.min(axis=0), 5).tolist(), np.round(inside.max(axis=0), 5).tolist()
-        raise SimulationError(
-            f"fluid left the domain {where}: {out} particle(s) outside domain {lo.tolist()}..{hi.tolist()} "
-            f"(their bounding box {box[0]}..{box[1]}; first ids and positions {sample}); likely cause: a wall "
-            f"missing or too thin, the domain too small for the flow, or {cause}"
+        x, v, rho, ids = self._active_host()
+        out = (ids < self.n_fluid) & np.any((x[:, :d] < lo) | (x[:, :d] > hi), axis=1)
+        k = int(out.sum())
+        total = len(self.escaped) + k
+        limit = self.scene.stop.escaped_fraction * self.n_fluid
+        if total > limit:
+            esc = x[out][:, :d].astype(float)
+            box = np.round(esc.min(axis=0), 5).tolist(), np.round(esc.max(axis=0), 5).tolist()
+            sample = "; ".join(f"{i}: {np.round(p, 5).tolist()}" for i, p in list(zip(ids[out], esc, strict=True))[:3])
+            raise SimulationError(
+                f"fluid left the domain {where}: {total} particle(s) outside domain {lo.tolist()}..{hi.tolist()}, "
+                f"more than stop.escaped_fraction = {self.scene.stop.escaped_fraction:g} of the fluid "
+                f"({limit:.4g} particles; the latest {k} in the box {box[0]}..{box[1]}; first ids and positions "
+                f"{sample}); likely cause: a wall missing or too thin, the domain too small for the flow, or {cause}"
+            )
+        for pid, xi, vi, ri in zip(ids[out], x[out], v[out], rho[out], strict=True):
+            self.escaped.append((float(self.time), int(pid), *xi[:d].tolist(), *vi[:d].tolist(), float(ri)))
+        n = self.scheme.n_active
+        keep = np.flatnonzero(~out)
+        order = np.concatenate([keep, np.flatnonzero(out)])
+        st = self.state
+        for arr in st.arrays().values():
+            host = arr.numpy()
+            host[:n] = host[:n][order]
+            arr.assign(host)
+        self.scheme.set_active(n - k)
+        print(
+            f"warning: {where} {k} fluid particle(s) left the domain and were removed ({total} so far, "
+            f"{total / self.n_fluid:.2g} of the fluid; the run stops above stop.escaped_fraction = "
+            f"{self.scene.stop.escaped_fraction:g})",
+            file=sys.stderr,
+            flush=True,
         )
-
-    @staticmethod
-    def _first_ids(mask, first, k=3):
-        ids = np.flatnonzero(mask)[:k].tolist()
-        return ids or ([first] if first >= 0 else [])
 
     def _fail_dt(self, dt):
         raise SimulationError(
@@ -224,25 +274,40 @@ class Simulation:
             "or accelerations too large): lower solver.cfl or check the geometry"
         )
 
+    def write_escaped(self, directory) -> None:
+        """Writes the last state of every removed particle to ``DIR/escaped.csv`` (nothing if none escaped)."""
+        if not self.escaped:
+            return
+        axes = "xyz"[: self.model.dimensions]
+        header = ",".join(["time", "id", *axes, *(f"v{a}" for a in axes), "rho"])
+        lines = [header] + [",".join(f"{v:.9g}" for v in row) for row in self.escaped]
+        with open(pathlib.Path(directory) / "escaped.csv", "w", encoding="utf-8") as f:
+            f.write("\n".join(lines) + "\n")
+
     # --- reading -------------------------------------------------------------------------------------
     def fluid(self) -> dict:
-        """Fluid particles as NumPy arrays, named as the exporters' fields: ``position`` (n, d) [m] (the
-        state's x), ``velocity`` (n, d) [m/s] (v), ``density`` (n,) [kg/m^3] (rho), ``pressure`` (n,) [Pa]."""
-        return self._arrays(slice(0, self.n_fluid))
+        """Fluid particles that take part (escaped ones excluded) as NumPy arrays, in original order and named
+        as the exporters' fields: ``position`` (n, d) [m] (the state's x), ``velocity`` (n, d) [m/s] (v),
+        ``density`` (n,) [kg/m^3] (rho), ``pressure`` (n,) [Pa]."""
+        return self._arrays(fluid=True)
 
     def boundary(self) -> dict:
         """Boundary particles as NumPy arrays (same keys as :meth:`fluid`)."""
-        return self._arrays(slice(self.n_fluid, None))
+        return self._arrays(fluid=False)
 
-    def _arrays(self, sl):
-        # The solver keeps particles sorted by cell; put them back in their original order (this also copies,
+    def _arrays(self, fluid: bool):
+        # The scheme keeps particles sorted by cell; put them back in their original order (this also copies,
         # which matters on the CPU, where .numpy() is a view of memory that the next step overwrites).
         d = self.model.dimensions
-        order = np.argsort(self.state.ids.numpy(), kind="stable")
-        rho = self.state.rho.numpy()[order][sl]
+        n = self.scheme.n_active
+        ids = self.state.ids.numpy()[:n]
+        order = np.argsort(ids, kind="stable")
+        n_f = int(np.searchsorted(ids[order], self.n_fluid))  # fluid ids come first
+        sel = order[:n_f] if fluid else order[n_f:]
+        rho = self.state.rho.numpy()[:n][sel]
         return {
-            "position": self.state.x.numpy()[order][sl, :d],
-            "velocity": self.state.v.numpy()[order][sl, :d],
+            "position": self.state.x.numpy()[:n][sel, :d],
+            "velocity": self.state.v.numpy()[:n][sel, :d],
             "density": rho,
             "pressure": self.scheme.pressure(rho),
         }
@@ -286,6 +351,9 @@ class Simulation:
             "scheme": self.scene.solver.scheme,
             "sound_speed": m.c0,
             "sound_speed_reason": m.c0_reason,
+            "max_speed": float(self.max_speed),
+            "max_mach": float(self.max_speed / m.c0),
+            "escaped": len(self.escaped),
             "steps": int(self.steps),
             "simulated_time": float(self.time),
             "wall_time_s": float(self.wall_time),

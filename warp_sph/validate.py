@@ -11,8 +11,12 @@ Cases and targets (the validation issue's):
                     t = 0.1 s and 0.2 s; resolution = L / dp (default 20).
     taylor_green_2d Re = 100 in a periodic unit box: decay rate of max|u| within 2 % of -8 pi^2 / Re over
                     t <= 1 s; resolution = L / dp (default 50).
-    spheric2_3d     SPHERIC Test 2 to t = 1.5 s with its gauges written as CSV (no reference asserted);
-                    resolution = 1 / dp in 1/m (default 25, dp = 0.04 m).
+    spheric2_3d     SPHERIC Test 2 (Kleefsman et al. 2005) to t = 1.5 s against the MARIN experiment: water
+                    height gauges H1-H4, mean absolute error over t <= 1.5 s within 1 cm at dp <= 0.01 m,
+                    2 cm coarser; arrival times at H3 and H2 (height > 2 cm, the experiment's bracketed by its
+                    subsampled record); P1's pressure rise within 0.02 s of the experiment's 0.396 s; peaks
+                    and plateaus of P1 and P3 reported; no escaped particle; resolution = 1 / dp in 1/m
+                    (default 25, dp = 0.04 m).
 Metrics without a target are printed for information. ``--convergence`` runs the case at half, one and
 two times the resolution and tabulates every metric (``CASE_convergence.csv``).
 Exit status 0 when every metric meets its target, 1 otherwise, 2 for bad arguments.
@@ -197,17 +201,75 @@ def taylor_green_2d(resolution, device, out):
     return sim, rows, metrics, plots
 
 
+# SPHERIC Test 2 (Kleefsman et al. 2005): the experiment's pressure rise at P1, and the gauges' arrival level.
+SPHERIC2_P1_IMPACT = 0.396  # [s]
+ARRIVAL_LEVEL = 0.02  # a gauge is wet once its height passes this [m]
+
+
+def _crossing(t, y, level):
+    """First time the series passes ``level`` (linear between samples), NaN if never."""
+    above = np.flatnonzero(np.nan_to_num(y, nan=-np.inf) > level)
+    if len(above) == 0:
+        return math.nan
+    k = int(above[0])
+    if k == 0:
+        return float(t[0])
+    return float(t[k - 1] + (level - y[k - 1]) / (y[k] - y[k - 1]) * (t[k] - t[k - 1]))
+
+
 def spheric2_3d(resolution, device, out):
     from warp_sph.probes import ProbeWriter
     from warp_sph.simulation import Simulation
 
     scene = _scene("dam_break_3d")
-    scene.particle_spacing = 1.0 / resolution
+    dp = 1.0 / resolution
+    scene.particle_spacing = dp
     sim = Simulation(scene, device=device)
     writer = ProbeWriter(sim, out)
-    sim.run(1.5, on_sample=writer, sample_fps=100.0)
+    sim.run(1.5, on_sample=writer)
     writer.close()
-    return sim, [], [], []
+    data = np.genfromtxt(out / "probes.csv", delimiter=",", names=True)
+    t = data["time"]
+    exp = _reference("marin_spheric2_heights.csv")
+    exp = exp[exp[:, 0] <= 1.5 + 1e-9]
+    target = 0.01 if dp <= 0.01 + 1e-12 else 0.02
+    rows, metrics, plots = [], [], []
+    for k, gauge in enumerate(("H1", "H2", "H3", "H4")):
+        h = np.interp(exp[:, 0], t, data[gauge])
+        rows += [(gauge, te, he, hs) for te, he, hs in zip(exp[:, 0], exp[:, k + 1], h, strict=True)]
+        mae = float(np.mean(np.abs(h - exp[:, k + 1])))
+        metrics.append((f"{gauge}: mean absolute height error over t <= 1.5 s [m]", mae, target))
+        plots.append(("t [s]", f"{gauge} [m]", t, exp[:, k + 1], data[gauge], exp[:, 0]))
+    for k, gauge in ((2, "H3"), (1, "H2")):
+        # The shipped record is subsampled in windows, so the experiment's arrival is only bracketed.
+        wet = np.flatnonzero(exp[:, k + 1] > ARRIVAL_LEVEL)
+        lo = exp[wet[0] - 1, 0] if len(wet) and wet[0] > 0 else math.nan
+        hi = exp[wet[0], 0] if len(wet) else math.nan
+        arrival = _crossing(t, data[gauge], ARRIVAL_LEVEL)
+        metrics.append(
+            (f"{gauge}: arrival time (height > 2 cm) [s]; experiment between {lo:g} and {hi:g} s", arrival, None)
+        )
+    scale = 1000.0 * G * 0.55
+    for gauge in ("P1", "P3"):
+        p = data[gauge]
+        impact = _crossing(t, p, 0.1 * scale)
+        plateau = float(np.nanmean(p[(t >= 0.6) & (t <= 1.0)]))
+        if gauge == "P1":
+            metrics.append(
+                (
+                    f"P1: impact time (p > 0.1 rho0 g H) - experiment's {SPHERIC2_P1_IMPACT} s [s]",
+                    abs(impact - SPHERIC2_P1_IMPACT),
+                    0.02,
+                )
+            )
+        else:
+            metrics.append(("P3: impact time (p > 0.1 rho0 g H) [s]", impact, None))
+        metrics.append((f"{gauge}: peak (filtered) [Pa]", float(np.nanmax(p)), None))
+        metrics.append((f"{gauge}: plateau, mean over 0.6-1.0 s [Pa]", plateau, None))
+        rows += [(gauge, ti, math.nan, pi) for ti, pi in zip(t, p, strict=True)]
+        plots.append(("t [s]", f"{gauge} [Pa]", t, None, p))
+    metrics.append(("fluid particles escaped", len(sim.escaped), 0))
+    return sim, rows, metrics, plots
 
 
 CASES = {
@@ -237,7 +299,8 @@ def _plot(plots, path, title):
                 ax.plot(xi, si, "o", ms=3)
         else:
             if ref is not None:
-                ax.plot(x, ref, "ks", label="reference")
+                ref_x = p[5] if len(p) > 5 else x  # the reference's own sample times, if it has them
+                ax.plot(ref_x, ref, "ks", label="reference")
             sims = np.atleast_2d(np.asarray(sim).T).T if np.ndim(sim) == 2 else np.asarray(sim)[:, None]
             for k in range(sims.shape[1]):
                 ax.plot(x, sims[:, k], "-", label="warp_sph" if sims.shape[1] == 1 else f"probe {k}")

@@ -65,12 +65,14 @@ class Scheme(abc.ABC):
         self.scene = scene
         self.device = wp.get_device(device)
         self.n = model.n
+        self.n_active = model.n  # particles [0, n_active) take part; escaped fluid particles follow them
         self.n_fluid = model.n_fluid
         self.consts = sph_constants(model, scene.solver, scene.material.viscosity)
         self.timer = StageTimer()
         self.steps_taken = 0
         self._check_count = wp.zeros(2, dtype=int, device=self.device)
         self._check_first = wp.zeros(2, dtype=int, device=self.device)
+        self._check_speed2 = wp.zeros(1, dtype=float, device=self.device)
 
     @abc.abstractmethod
     def new_state(self) -> State:
@@ -93,6 +95,10 @@ class Scheme(abc.ABC):
         """Device memory of the scheme's scratch [bytes]."""
         return 0
 
+    def set_active(self, n_active: int) -> None:
+        """Only particles [0, n_active) of the state take part from now on (the rest have escaped)."""
+        self.n_active = int(n_active)
+
     def stats(self) -> dict:
         """Scheme-specific numbers for the progress line and run.json (e.g. iterations per step)."""
         return {}
@@ -105,19 +111,21 @@ class Scheme(abc.ABC):
         """Counts fluid particles that are non-finite or outside the domain.
 
         Returns:
-            ``(nonfinite, first_nonfinite, outside, first_outside)``, first ids as original particle
-            indices; -1 means none.
+            ``(nonfinite, first_nonfinite, outside, first_outside, max_speed)``, first ids as original particle
+            indices (-1: none), max_speed the fastest finite fluid particle's speed [m/s].
         """
         self._check_count.zero_()
+        self._check_speed2.zero_()
         self._check_first.fill_(self.n_fluid)
         wp.launch(
             kw.check_fluid,
-            self.n,
+            self.n_active,
             inputs=[self.consts, state.x, state.v, state.rho, state.ids],
-            outputs=[self._check_count, self._check_first],
+            outputs=[self._check_count, self._check_first, self._check_speed2],
             device=self.device,
         )
         c = self._check_count.numpy()
         f = self._check_first.numpy()
         first = [int(x) if x < self.n_fluid else -1 for x in f]
-        return int(c[kw.CHECK_NONFINITE]), first[0], int(c[kw.CHECK_OUTSIDE]), first[1]
+        speed = float(np.sqrt(self._check_speed2.numpy()[0]))
+        return int(c[kw.CHECK_NONFINITE]), first[0], int(c[kw.CHECK_OUTSIDE]), first[1], speed

@@ -67,7 +67,7 @@ class Symplectic:
         with s.timer("integrate"):
             wp.launch(
                 kw.predict_half_step,
-                s.n,
+                s.n_active,
                 inputs=[s.consts, srt.rec.x_rho, srt.rec.v_p, s.dvdt, s.drhodt, 0.5 * dt],
                 outputs=[mid.rec.x_rho, mid.rec.v_p, s.reach],
                 device=s.device,
@@ -77,7 +77,7 @@ class Symplectic:
         with s.timer("integrate"):
             wp.launch(
                 kw.correct_full_step,
-                s.n,
+                s.n_active,
                 inputs=[s.consts, srt.rec.x_rho, srt.rec.v_p, srt.ids, mid.rec.x_rho, s.dvdt, s.drhodt, dt],
                 outputs=[state_out.x, state_out.v, state_out.rho, state_out.ids],
                 device=s.device,
@@ -99,7 +99,7 @@ class Verlet:
         with s.timer("integrate"):
             wp.launch(
                 kw.verlet_step,
-                s.n,
+                s.n_active,
                 inputs=[
                     s.consts,
                     srt.rec.x_rho,
@@ -177,6 +177,10 @@ class Wcsph(Scheme):
         mid = self.integrator.mid.nbytes if self.integrator.mid is not None else 0
         return self.sorted.nbytes + mid + rates + self.cells.nbytes
 
+    def set_active(self, n_active: int):
+        super().set_active(n_active)
+        self.cells.n_active = self.n_active
+
     def new_state(self) -> State:
         return State(self.n, self.device, previous=self.integrator.needs_history)
 
@@ -220,7 +224,7 @@ class Wcsph(Scheme):
         s = self.sorted
         wp.launch(
             kn.gather_records,
-            self.n,
+            self.n_active,
             inputs=[self.cells.perm, self.consts, state.x, state.v, state.rho, state.ids],
             outputs=[s.rec.x_rho, s.rec.v_p, s.ids],
             device=self.device,
@@ -228,7 +232,7 @@ class Wcsph(Scheme):
         if s.v_prev is not None:
             wp.launch(
                 kn.gather_vectors,
-                self.n,
+                self.n_active,
                 inputs=[self.cells.perm, state.v_prev, state.rho_prev],
                 outputs=[s.v_prev, s.rho_prev],
                 device=self.device,
@@ -240,7 +244,9 @@ class Wcsph(Scheme):
         kn.launch(
             kw.DENSITY, self.cells, self.reach, self.consts, rec, self._density_in, self._density_out, self.device
         )
-        wp.launch(kw.set_density, self.n, inputs=[self.consts, self.drhodt, rec.x_rho, rec.v_p], device=self.device)
+        wp.launch(
+            kw.set_density, self.n_active, inputs=[self.consts, self.drhodt, rec.x_rho, rec.v_p], device=self.device
+        )
 
     def rates(self, rec: kc.Records):
         """Density (summation), walls (Adami) and the rates pass: dv/dt, drho/dt and the stable dt bound."""
@@ -280,7 +286,7 @@ class Wcsph(Scheme):
         s = self.sorted
         wp.launch(
             kn.unpack_records,
-            self.n,
+            self.n_active,
             inputs=[s.rec.x_rho, s.rec.v_p, s.ids],
             outputs=[state.x, state.v, state.rho, state.ids],
             device=self.device,
