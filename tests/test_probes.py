@@ -5,7 +5,7 @@ import csv
 import numpy as np
 import pytest
 
-from warp_sph.probes import ProbeWriter
+from warp_sph.probes import Probes, ProbeWriter, _Filter
 from warp_sph.scene import load_scene
 from warp_sph.simulation import Simulation
 
@@ -69,3 +69,76 @@ def test_probes_in_still_water(tmp_path, device):
         assert float(r["kinetic_energy"]) < 1e-3 * RHO0 * G * H * (0.2 * H)
     assert len({r["mass"] for r in rows}) == 1
     assert float(rows[0]["mass"]) == pytest.approx(RHO0 * 0.2 * H, rel=1e-6)
+
+
+def _tank(probes, blocks=None):
+    return load_scene(
+        {
+            "dimensions": 2,
+            "particle_spacing": DP,
+            "gravity": [0.0, -G],
+            "domain": {"min": [0.0, 0.0], "max": [0.4, 0.4]},
+            "solver": {"expected_max_speed": float(np.sqrt(G * H))},
+            "fluid_blocks": blocks or [{"min": [0.0, 0.0], "max": [0.4, H]}],
+            "boundaries": [{"type": "tank", "min": [0.0, 0.0], "max": [0.4, 0.4], "open_top": True}],
+            "probes": probes,
+            "time": {"end": 1.0},
+        }
+    )
+
+
+def test_wall_sensor_reads_the_hydrostatic_pressure_on_the_wall(device):
+    """A sensor on the tank's side wall (face x = 0, outward normal +x), 2 cm across, at y = 0.05 m in still
+    water of depth H = 0.2 m: after 0.5 s it reads rho0 g (H - y) within 1 % of rho0 g H (measured 0.4 %),
+    as a point probe mid-tank at the same depth does within 2 % (measured 1.0 %: the column's acoustic
+    oscillation)."""
+    sim = Simulation(
+        _tank(
+            [
+                {"type": "pressure", "point": [0.0, 0.05], "normal": [1.0, 0.0], "diameter": 0.02, "name": "wall"},
+                {"type": "pressure", "point": [0.2, 0.05], "name": "mid"},
+            ]
+        ),
+        device=device,
+    )
+    sim.advance_to(0.5)
+    probes = Probes(sim)
+    wall, mid = probes.sample()
+    ref = RHO0 * G * (H - 0.05)
+    print(f"wall sensor {wall:.1f} Pa, mid-tank {mid:.1f} Pa, hydrostatics {ref:.1f} Pa")
+    assert abs(wall - ref) < 0.01 * RHO0 * G * H
+    assert abs(mid - ref) < 0.02 * RHO0 * G * H
+    assert len(probes._face_points(np.array([0.0, 0.05]), np.array([1.0, 0.0]), 0.02)) == 9  # dp/4 steps
+
+
+def test_probe_filters():
+    """moving_average over a window of 0.01 s and a first-order lowpass with time constant 0.01 s, fed a unit
+    step at t = 20 ms sampled every 1 ms: the average is 1 once the window has passed; the lowpass follows
+    1 - exp(-(t - t0) / tau) exactly, with t0 = 19 ms (each sample's value is taken to hold over the interval
+    that ends at it)."""
+    ma, lp = _Filter("moving_average", 0.01), _Filter("lowpass", 0.01)
+    t = np.arange(0, 0.05, 0.001)
+    sig = np.where(t >= 0.02, 1.0, 0.0)
+    out_ma = np.array([ma(ti, si) for ti, si in zip(t, sig, strict=True)])
+    out_lp = np.array([lp(ti, si) for ti, si in zip(t, sig, strict=True)])
+    assert out_ma[t < 0.02].max() == 0.0 and out_ma[t >= 0.0305].min() == 1.0
+    assert 0.0 < out_ma[25] < 1.0
+    late = t >= 0.02
+    np.testing.assert_allclose(out_lp[late], 1.0 - np.exp(-(t[late] - 0.019) / 0.01), atol=1e-12)
+
+
+def test_height_is_the_column_on_the_floor_not_a_splash():
+    """A gauge above water 0.1 m deep with a blob of water floating above it (0.25-0.3 m, a splash): the
+    height is the column's 0.1 m (within one dp), not the blob's top; a gauge over the dry floor under a
+    blob reads the floor."""
+    blocks = [
+        {"min": [0.0, 0.0], "max": [0.2, 0.1]},
+        {"min": [0.05, 0.25], "max": [0.15, 0.3]},
+        {"min": [0.3, 0.25], "max": [0.38, 0.3]},
+    ]
+    sim = Simulation(
+        _tank([{"type": "height", "position": [0.1, 0.0]}, {"type": "height", "position": [0.34, 0.0]}], blocks),
+        device="cpu",
+    )
+    wet, dry = Probes(sim).sample()
+    assert abs(wet - 0.1) < DP and dry == 0.0
