@@ -209,18 +209,19 @@ def test_scene_too_large_for_memory_is_refused_before_allocating(tmp_path):
         ("dimensions: 2\ndimensions: 3\n", "appears twice"),
     ],
 )
-def test_bad_file_is_refused(tmp_path, capsys, text, words):
+def test_bad_file_is_refused(tmp_path, text, words):
     scene = _write(tmp_path, text)
-    assert main([str(scene)]) == 2
-    err = capsys.readouterr().err
-    assert words in err and str(scene) in err and "Traceback" not in err
+    r = run_cli(scene, timeout=120)
+    assert r.returncode == 2 and words in r.stderr and str(scene) in r.stderr and "Traceback" not in r.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["scene.yaml"]  # nothing written
 
 
-def test_missing_file_and_directory_are_refused(tmp_path, capsys):
-    assert main([str(tmp_path / "nope.yaml")]) == 2
-    assert "no such file" in capsys.readouterr().err
-    assert main([str(tmp_path)]) == 2
-    assert "is a directory" in capsys.readouterr().err
+def test_missing_file_and_directory_are_refused(tmp_path):
+    r = run_cli(tmp_path / "nope.yaml", timeout=120)
+    assert r.returncode == 2 and "no such file" in r.stderr
+    r = run_cli(tmp_path, timeout=120)
+    assert r.returncode == 2 and "is a directory" in r.stderr
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_bad_scene_through_a_subprocess_prints_no_traceback(tmp_path):
