@@ -15,9 +15,10 @@ Each probe is one column (time first):
                     goes to NAME_raw): ``moving_average`` over the last ``window`` seconds, or ``lowpass``,
                     a first-order filter with time constant ``window``.
     height          free-surface height at a horizontal position: the top of the water column standing on
-                    the floor there, i.e. the highest point of the connected run of the vertical line,
-                    starting at most one kernel support above the floor, where the fluid volume fraction
-                    sum_j V_j W(x - x_j) is at least 1/2 [m] (a splash above the column is not the surface)
+                    the floor there, i.e. the highest point of the run of the vertical line, starting at
+                    most one kernel support above the floor and broken by no dry gap longer than one
+                    support, where the fluid volume fraction sum_j V_j W(x - x_j) is at least 1/2 [m] (a
+                    splash above the column is not the surface)
     kinetic_energy  sum_j m v_j^2 / 2 [J] (per metre of depth in 2D)
     mass            sum_j m [kg]
     max_velocity    max_j |v_j| [m/s]
@@ -155,14 +156,15 @@ class Probes:
         pts[:, up] = ys
         r = np.linalg.norm(pts[:, None, :] - xc[None, :, :], axis=2)
         w = _kernel_values(self.sim, r).reshape(r.shape)
-        wet = (w @ vol) >= 0.5
+        wet = np.flatnonzero((w @ vol) >= 0.5)
         # The column standing on the floor: its first wet point lies within one support of the floor (the
-        # fraction is 1/2 at a wall face, less below it); the surface is the end of that wet run.
-        first = int(np.argmax(wet)) if wet.any() else len(wet)
-        if first >= len(wet) or ys[first] > floor + m.support:
+        # fraction is 1/2 at a wall face, less below it), and it goes on across dry gaps shorter than one
+        # support (voids between particle layers, the thinning beside a wall); a wet run beyond a longer gap
+        # is water in the air (a splash), not the column.
+        if len(wet) == 0 or ys[wet[0]] > floor + m.support:
             return floor
-        dry = np.flatnonzero(~wet[first:])
-        last = first + (int(dry[0]) - 1 if len(dry) else len(wet) - first - 1)
+        gaps = np.flatnonzero(np.diff(ys[wet]) > m.support)
+        last = wet[gaps[0]] if len(gaps) else wet[-1]
         return float(ys[last])
 
 

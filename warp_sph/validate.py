@@ -228,7 +228,15 @@ def spheric2_3d(resolution, device, out):
     writer = ProbeWriter(sim, out)
     sim.run(1.5, on_sample=writer)
     writer.close()
-    data = np.genfromtxt(out / "probes.csv", delimiter=",", names=True)
+    rows, metrics, plots = spheric2_metrics(out / "probes.csv", dp)
+    metrics.append(("fluid particles escaped", len(sim.escaped), 0))
+    return sim, rows, metrics, plots
+
+
+def spheric2_metrics(probes_csv, dp):
+    """The SPHERIC Test 2 comparison of a run's ``probes.csv`` (spacing ``dp`` [m]) with the MARIN record:
+    ``(rows, metrics, plots)`` as the validate cases return them."""
+    data = np.genfromtxt(probes_csv, delimiter=",", names=True)
     t = data["time"]
     exp = _reference("marin_spheric2_heights.csv")
     exp = exp[exp[:, 0] <= 1.5 + 1e-9]
@@ -268,8 +276,7 @@ def spheric2_3d(resolution, device, out):
         metrics.append((f"{gauge}: plateau, mean over 0.6-1.0 s [Pa]", plateau, None))
         rows += [(gauge, ti, math.nan, pi) for ti, pi in zip(t, p, strict=True)]
         plots.append(("t [s]", f"{gauge} [Pa]", t, None, p))
-    metrics.append(("fluid particles escaped", len(sim.escaped), 0))
-    return sim, rows, metrics, plots
+    return rows, metrics, plots
 
 
 CASES = {
