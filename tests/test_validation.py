@@ -5,7 +5,6 @@ Each test calls the same case function the command runs, so what is asserted her
 reports. Tolerances are tied to the resolution and the measured value is given beside each.
 """
 
-
 import numpy as np
 import pytest
 

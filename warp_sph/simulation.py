@@ -1,6 +1,7 @@
 """The public driver: a scene built on a device, advanced step by step or to a time, read as NumPy."""
 
 import math
+import os
 import pathlib
 import sys
 import time as _time
@@ -29,9 +30,6 @@ def init_warp(verbose: bool = False):
     if verbose:
         wp.init()
     else:
-        import os
-        import sys
-
         # The driver warning comes from native code on file descriptor 2: silence it for init only.
         sys.stderr.flush()
         saved = os.dup(2)
