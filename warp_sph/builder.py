@@ -132,13 +132,14 @@ def _up_axis(scene: Scene) -> int:
     return int(np.argmax(np.abs(g)))
 
 
-# Peak memory per particle while building and running, measured on the CPU (float64 lattices and the
-# wall-clash search while building; the state, sorted records, rates and cell list while running).
-HOST_BYTES_PER_PARTICLE = 400
-DEVICE_BYTES_PER_PARTICLE = 200
+# Memory per particle, with margin: the peak resident memory of building and running on the CPU grows by
+# 176 B per particle (case_dambreak_3d against dam_break_3d, --check, float64 lattices and the wall-clash
+# search included), and the device arrays take 142-146 B per particle on a GPU (benchmarks/README.md).
+HOST_BYTES_PER_PARTICLE = 250
+DEVICE_BYTES_PER_PARTICLE = 160
 
 
-def _layers(scene: Scene, dp: float) -> int:
+def _layers(scene: Scene) -> int:
     info = KERNELS[scene.solver.kernel]
     ratio = info.default_ratio if scene.solver.smoothing_ratio == "auto" else scene.solver.smoothing_ratio
     return max(1, math.ceil(info.support * ratio - 1e-6))
@@ -147,7 +148,8 @@ def _layers(scene: Scene, dp: float) -> int:
 def estimate_particles(scene: Scene) -> int:
     """An upper bound on the particle count of a scene, from its blocks' sizes alone (nothing allocated)."""
     dp = scene.particle_spacing
-    layers_auto = _layers(scene, dp)
+    layers_auto = _layers(scene)
+    # Python integers: the counts of a mistaken spacing overflow NumPy's int64 in 3D.
     total = 0
     for blk in scene.fluid_blocks:
         total += math.prod(max(1, round((hi - lo) / dp)) for lo, hi in zip(blk.min, blk.max, strict=True))
@@ -190,7 +192,7 @@ def check_size(scene: Scene, device) -> int:
     """
     n = estimate_particles(scene)
     host, dev = available_memory(device)
-    need_host = n * (HOST_BYTES_PER_PARTICLE + (DEVICE_BYTES_PER_PARTICLE if dev is None else 0))
+    need_host = n * HOST_BYTES_PER_PARTICLE  # on the CPU device the run's arrays are in that peak
     gib = 2.0**30
     where, need, have = "this machine", need_host, host
     if dev is not None and n * DEVICE_BYTES_PER_PARTICLE > dev:
@@ -249,7 +251,7 @@ def build(scene: Scene) -> Model:
     ratio = info.default_ratio if scene.solver.smoothing_ratio == "auto" else scene.solver.smoothing_ratio
     h = ratio * dp
     support = info.support * h
-    layers_auto = _layers(scene, dp)
+    layers_auto = _layers(scene)
     up = _up_axis(scene)
     g = np.array(scene.gravity, dtype=np.float64)
     rho0 = scene.material.density

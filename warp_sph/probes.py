@@ -107,8 +107,14 @@ class Probes:
         n /= np.linalg.norm(n)
         offset = m.half_support
         g = m.gravity[: m.dimensions]
+        diameter = float(getattr(p, "diameter", 0.0) or 0.0)
+        # The particles any of the face's read points can reach, found once: each point then searches only
+        # them (the same particles and order as a search of all, so the same sums).
+        reach = 0.5 * diameter + offset + m.support
+        near = np.linalg.norm(x - point[None, :], axis=1) < reach
+        x, rho, pressure = x[near], rho[near], pressure[near]
         values = []
-        for face in self._face_points(point, n, float(getattr(p, "diameter", 0.0) or 0.0)):
+        for face in self._face_points(point, n, diameter):
             probe = face + offset * n
             value = self._interpolate(probe, x, rho, pressure)
             values.append(value + m.rho0 * float(np.dot(g, face - probe)))
