@@ -111,7 +111,15 @@ def _walls_finish(
 # The clamp p_w >= 0 keeps walls from pulling fluid (as the dynamic boundary's rho >= rho0). Rewrites
 # boundary records' density and pressure in place (their velocity stays zero: walls are at rest) and
 # writes v_w; it reads fluid records only, so the launch has no race.
-WALLS = NeighbourPass("extrapolate_walls", WallInputs, WallOutputs, _walls_begin, _walls_pair, _walls_finish)
+WALLS = NeighbourPass(
+    "extrapolate_walls",
+    WallInputs,
+    WallOutputs,
+    _walls_begin,
+    _walls_pair,
+    _walls_finish,
+    boundary_sees_fluid_only=True,
+)
 
 
 # --- particle shifting ---------------------------------------------------------------------------------

@@ -157,8 +157,9 @@ def query_range_closed(g: CellGrid, xi: wp.vec3, r: float):
 
 
 @wp.func
-def row_range_closed(g: CellGrid, cell_start: wp.array[int], xi: wp.vec3, radius: float, cy: int, cz: int):
-    """:func:`row_segment` for a grid without periodic axes: one range per row, no wrap-around."""
+def row_cells_closed(g: CellGrid, xi: wp.vec3, radius: float, cy: int, cz: int):
+    """The cells [c0, c1) of row (cy, cz) within ``radius`` of ``xi`` on a grid without periodic axes (one
+    range per row, no wrap-around); (0, 0) if the row is out of reach."""
     dy = slab_distance(g.origin[1], g.width[1], 0.0, cy, g.ny, xi[1])
     dz = slab_distance(g.origin[2], g.width[2], 0.0, cz, g.nz, xi[2])
     rem = radius * radius - dy * dy - dz * dz
@@ -168,4 +169,11 @@ def row_range_closed(g: CellGrid, cell_start: wp.array[int], xi: wp.vec3, radius
     x0 = wp.clamp(int(wp.floor((xi[0] - ext - g.origin[0]) * g.inv_width[0])), 0, g.nx - 1)
     x1 = wp.clamp(int(wp.floor((xi[0] + ext - g.origin[0]) * g.inv_width[0])), 0, g.nx - 1)
     row = (cz * g.ny + cy) * g.nx
-    return cell_start[row + x0], cell_start[row + x1 + 1]
+    return row + x0, row + x1 + 1
+
+
+@wp.func
+def row_range_closed(g: CellGrid, cell_start: wp.array[int], xi: wp.vec3, radius: float, cy: int, cz: int):
+    """:func:`row_segment` for a grid without periodic axes: one range per row, no wrap-around."""
+    c0, c1 = row_cells_closed(g, xi, radius, cy, cz)
+    return cell_start[c0], cell_start[c1]

@@ -28,7 +28,7 @@ from warp_sph.kernels.grid import (
     min_image,
     query_range,
     query_range_closed,
-    row_range_closed,
+    row_cells_closed,
     row_segment,
 )
 
@@ -39,17 +39,23 @@ wp.set_module_options({"enable_backward": False})
 def bin_particles(
     grid: CellGrid,
     x: wp.array[wp.vec3],
+    ids: wp.array[int],
+    n_fluid: int,
     keys_out: wp.array[int],
     values_out: wp.array[int],
     count_out: wp.array[int],
+    fluid_count_out: wp.array[int],
 ):
-    """Cell id of every particle (the sort key), its index (the sort value), and the count per cell."""
+    """Cell id of every particle (the sort key), its index (the sort value), and the count per cell of all
+    particles and of fluid particles (ids below ``n_fluid``)."""
     i = wp.tid()
     c = cell_coord(grid, x[i])
     cell = c[0] + grid.nx * (c[1] + grid.ny * c[2])
     keys_out[i] = cell
     values_out[i] = i
     wp.atomic_add(count_out, cell, 1)
+    if ids[i] < n_fluid:
+        wp.atomic_add(fluid_count_out, cell, 1)
 
 
 @wp.kernel
@@ -121,6 +127,9 @@ class NeighbourPass:
         finish: ``wp.func``; writes the outputs.
         radius: ``wp.func (consts, inputs) -> float``: the pair cut-off [m]; None: the kernel support.
         block_dim: Threads per block on the GPU (None: 256).
+        boundary_sees_fluid_only: The pass's ``pair`` does nothing for a boundary particle i (negative record
+            density) and a boundary neighbour j, so the loop skips, for boundary particles, the rows of cells
+            that hold no fluid (closed grids; a wall particle away from the water then costs nearly nothing).
     """
 
     name: str
@@ -131,21 +140,24 @@ class NeighbourPass:
     finish: object
     radius: object = None
     block_dim: int | None = None
+    boundary_sees_fluid_only: bool = False
 
 
 @functools.cache
 def neighbour_kernel(spec: NeighbourPass, periodic: bool):
-    """The kernel ``(grid, cell_start, reach, consts, rec, inputs, outputs)`` that runs ``spec`` over every
-    particle's neighbours; ``periodic`` selects the wrapped-grid variant at compile time (the closed variant,
-    plain clamped rows and no image shift, is about 10 % faster on the GPU)."""
+    """The kernel ``(grid, cell_start, fluid_start, reach, consts, rec, inputs, outputs)`` that runs ``spec``
+    over every particle's neighbours; ``periodic`` selects the wrapped-grid variant at compile time (the closed
+    variant, plain clamped rows and no image shift, is about 10 % faster on the GPU)."""
     begin, pair, finish, radius = spec.begin, spec.pair, spec.finish, spec.radius
     support_cut = radius is None
+    dry_skip = spec.boundary_sees_fluid_only and not periodic
     inputs_t, outputs_t = spec.inputs, spec.outputs
     segments = 2 if periodic else 1
 
     def neighbour_loop(
         grid: CellGrid,
         cell_start: wp.array[int],
+        fluid_start: wp.array[int],
         reach: wp.array[float],
         consts: SphConstants,
         rec: Records,
@@ -156,6 +168,9 @@ def neighbour_kernel(spec: NeighbourPass, periodic: bool):
         q = begin(i, consts, rec, inputs)
         if q.active:
             xi = q.x
+            dry = False
+            if wp.static(dry_skip):
+                dry = rec.x_rho[i][3] < 0.0
             if wp.static(support_cut):
                 r_cut = consts.kernel.support
             else:
@@ -169,10 +184,18 @@ def neighbour_kernel(spec: NeighbourPass, periodic: bool):
             for cz in range(lo[2], hi[2] + 1):
                 for cy in range(lo[1], hi[1] + 1):
                     for seg in range(wp.static(segments)):
+                        j0 = int(0)
+                        j1 = int(0)
                         if wp.static(periodic):
                             j0, j1 = row_segment(grid, cell_start, xi, r_search, cy, cz, seg)
                         else:
-                            j0, j1 = row_range_closed(grid, cell_start, xi, r_search, cy, cz)
+                            c0, c1 = row_cells_closed(grid, xi, r_search, cy, cz)
+                            if wp.static(dry_skip):
+                                # fluid_start is the exclusive prefix count of fluid per cell.
+                                if dry and fluid_start[c1] == fluid_start[c0]:
+                                    continue
+                            j0 = cell_start[c0]
+                            j1 = cell_start[c1]
                         for j in range(j0, j1):
                             aj = rec.x_rho[j]
                             rij = xi - xyz(aj)
@@ -197,7 +220,7 @@ def launch(spec: NeighbourPass, cells, reach, consts, rec, inputs, outputs, devi
     wp.launch(
         kernel,
         cells.n_active,
-        inputs=[cells.grid, cells.cell_start, reach, consts, rec, inputs],
+        inputs=[cells.grid, cells.cell_start, cells.fluid_start, reach, consts, rec, inputs],
         outputs=[outputs],
         device=device,
         block_dim=spec.block_dim or 256,

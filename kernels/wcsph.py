@@ -196,7 +196,9 @@ def rates_pass(diffusion: int, viscosity: int, wall: int) -> NeighbourPass:
     names = {0: "none", 1: "molteni", 2: "fourtakas"}
     name = f"rates_{names[diffusion]}_{'laminar' if laminar else 'artificial'}{'_adami' if adami_laminar else ''}"
     # 128 threads: more resident blocks per SM for this register-heavy loop.
-    return NeighbourPass(name, RatesInputs, RatesOutputs, begin, pair, finish, block_dim=128)
+    return NeighbourPass(
+        name, RatesInputs, RatesOutputs, begin, pair, finish, block_dim=128, boundary_sees_fluid_only=True
+    )
 
 
 # --- summation density ---------------------------------------------------------------------------------

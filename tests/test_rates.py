@@ -131,6 +131,28 @@ def test_rates_equal_brute_force(option, device, tmp_path):
     assert dt == pytest.approx(dt_ref, rel=1e-5)
 
 
+def test_dry_rows_skipped_exactly(device, tmp_path):
+    """Boundary particles skip rows of cells without fluid (their rates sum fluid neighbours only): the rates
+    of every particle, walls included, are bit for bit those of a cell list that counts every particle as
+    fluid (nothing skipped), and some wall particles have rows to skip (a wall above the water)."""
+    data = _set(TINY, "solver", dict(TINY["solver"], sound_speed=10.0))
+    sim = Simulation(load_scene(data, base_dir=tmp_path), device=device)
+    _disordered(sim)
+    s = sim.scheme
+    drho, acc, dt = _device_rates(sim)
+    fluid_start = s.cells.fluid_start.numpy()
+    assert fluid_start[-1] == sim.n_fluid
+    assert np.count_nonzero(np.diff(fluid_start)[: s.cells.n_cells] == 0) > 0  # dry cells exist
+    s._dt_bound.fill_(1.0e30)
+    s.sort(sim.state)
+    s.cells.build(sim.state.x)  # the same sort, every particle counted as fluid: no row is dry
+    s.rates(s.sorted.rec)
+    order = np.argsort(s.sorted.ids.numpy())
+    assert np.array_equal(s.drhodt.numpy()[order], drho)
+    assert np.array_equal(s.dvdt.numpy()[order], acc)
+    assert float(s._dt_bound.numpy()[0]) == dt
+
+
 def test_periodic_rates_equal_brute_force(device):
     """The periodic variant of the rates pass: a doubly periodic box of disordered fluid, with nearest-image
     distances in the reference. Same bounds as the closed variant."""

@@ -96,26 +96,36 @@ class CellList:
         self._values = wp.zeros(2 * n, dtype=int, device=device)
         self._count = wp.zeros(n_cells + 1, dtype=int, device=device)
         self.cell_start = wp.zeros(n_cells + 1, dtype=int, device=device)
+        self._fluid_count = wp.zeros(n_cells + 1, dtype=int, device=device)
+        self.fluid_start = wp.zeros(n_cells + 1, dtype=int, device=device)
         self.perm = self._values[:n]
         self._end_bit = max(1, int(n_cells).bit_length())
 
-    def build(self, positions: wp.array):
-        """Bins the first ``n_active`` of ``positions`` (n,) and sorts them by cell (stable, so deterministic)."""
+    def build(self, positions: wp.array, ids: wp.array = None, n_fluid: int = None):
+        """Bins the first ``n_active`` of ``positions`` (n,) and sorts them by cell (stable, so deterministic).
+
+        With ``ids`` (n,) and ``n_fluid``, also counts the fluid particles (ids below n_fluid) of each cell, so
+        passes whose boundary particles see only fluid skip dry rows; without them every particle counts as
+        fluid (nothing is skipped).
+        """
         self._count.zero_()
+        self._fluid_count.zero_()
+        every = ids is None
         wp.launch(
             kn.bin_particles,
             self.n_active,
-            inputs=[self.grid, positions],
-            outputs=[self._keys, self._values, self._count],
+            inputs=[self.grid, positions, self._keys if every else ids, 2**31 - 1 if every else int(n_fluid)],
+            outputs=[self._keys, self._values, self._count, self._fluid_count],
             device=self.device,
         )
         wp.utils.radix_sort_pairs(self._keys, self._values, self.n_active, end_bit=self._end_bit)
         wp.utils.array_scan(self._count, self.cell_start, inclusive=False)
+        wp.utils.array_scan(self._fluid_count, self.fluid_start, inclusive=False)
 
     @property
     def nbytes(self) -> int:
         """Device memory held [bytes]."""
-        return 4 * (4 * self.n + 2 * (self.n_cells + 1))
+        return 4 * (4 * self.n + 4 * (self.n_cells + 1))
 
 
 def list_neighbours(cells: CellList, x: wp.array, radius: float, width: int = 128):

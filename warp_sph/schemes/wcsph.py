@@ -220,7 +220,7 @@ class Wcsph(Scheme):
     # --- stages ----------------------------------------------------------------------------------------
     def sort(self, state: State):
         """Neighbours: bins ``state`` by cell and gathers it into the sorted, packed records."""
-        self.cells.build(state.x)
+        self.cells.build(state.x, state.ids, self.n_fluid)
         s = self.sorted
         wp.launch(
             kn.gather_records,
