@@ -71,14 +71,42 @@ def near(points: np.ndarray, others: np.ndarray, radius: float) -> np.ndarray:
     return hit
 
 
-def _boundary_particles(scene: Scene, dp: float, layers_auto: int):
-    """Particles (n, d) of every tank and box, later boundaries skipping places an earlier one holds."""
+def _mesh_particles(scene: Scene, sec, path: str, dp: float, shell=None, log=None) -> np.ndarray:
+    """Lattice particles (n, 3) inside a mesh section (all of them for fluid, ``shell`` [m] deep for a wall)."""
+    from warp_sph import geometry
+
+    mesh = geometry.load(sec, path, scene.base_dir, scene.source)
+    dmin = np.array(scene.domain.min, dtype=np.float64)
+    clip = (dmin, np.array(scene.domain.max, dtype=np.float64)) if shell is None else None
+    pts, seconds = geometry.sample(mesh, dmin, dp, shell=shell, clip=clip)
+    what = "fluid particles" if shell is None else "boundary particles"
+    if len(pts) == 0:
+        raise SceneError(
+            path,
+            f"{mesh.label} yields no {what} at particle_spacing {dp:g} m (bounds "
+            f"{np.round(mesh.bounds[0], 6).tolist()}..{np.round(mesh.bounds[1], 6).tolist()}): refine the spacing "
+            "or check the mesh's scale",
+            scene.source,
+        )
+    if log is not None:
+        log.append(f"{mesh.label}: {len(mesh.triangles)} triangles, {len(pts)} {what}, sampled in {seconds:.2f} s")
+    return pts
+
+
+def _boundary_particles(scene: Scene, dp: float, layers_auto: int, log=None):
+    """Particles (n, d) of every tank, box and mesh, later boundaries skipping places an earlier one holds."""
     d = scene.dimensions
     up = _up_axis(scene)
     chunks = []
     for bi, b in enumerate(scene.boundaries):
-        lo, hi = np.array(b.min), np.array(b.max)
         layers = layers_auto if b.layers == "auto" else b.layers
+        if b.type == "mesh":
+            pts = _mesh_particles(scene, b, f"boundaries[{bi}]", dp, shell=layers * dp, log=log)
+            if chunks:
+                pts = pts[~near(pts, np.concatenate(chunks), 0.5 * dp)]
+            chunks.append(pts)
+            continue
+        lo, hi = np.array(b.min), np.array(b.max)
         n_in, spacing = _fit(lo, hi, dp)
         if b.type == "tank":
             idx = _index_lattice(-layers * np.ones(d, np.int64), n_in + layers, d)
@@ -145,16 +173,31 @@ def _layers(scene: Scene) -> int:
     return max(1, math.ceil(info.support * ratio - 1e-6))
 
 
+def _extent(scene: Scene, sec, path: str):
+    """(lower, upper) of a box section, or of a mesh section's bounding box [m] (Python floats)."""
+    if sec.type != "mesh":
+        return list(sec.min), list(sec.max)
+    from warp_sph import geometry
+
+    lo, hi = geometry.load(sec, path, scene.base_dir, scene.source).bounds
+    return lo.tolist(), hi.tolist()
+
+
 def estimate_particles(scene: Scene) -> int:
     """An upper bound on the particle count of a scene, from its blocks' sizes alone (nothing allocated)."""
     dp = scene.particle_spacing
     layers_auto = _layers(scene)
     # Python integers: the counts of a mistaken spacing overflow NumPy's int64 in 3D.
     total = 0
-    for blk in scene.fluid_blocks:
-        total += math.prod(max(1, round((hi - lo) / dp)) for lo, hi in zip(blk.min, blk.max, strict=True))
-    for b in scene.boundaries:
+    for i, blk in enumerate(scene.fluid_blocks):
+        lo, hi = _extent(scene, blk, f"fluid_blocks[{i}]")
+        total += math.prod(max(1, round((b - a) / dp)) for a, b in zip(lo, hi, strict=True))
+    for i, b in enumerate(scene.boundaries):
         layers = layers_auto if b.layers == "auto" else b.layers
+        if b.type == "mesh":  # at most the lattice of its bounding box
+            lo, hi = _extent(scene, b, f"boundaries[{i}]")
+            total += math.prod(max(1, round((c - a) / dp) + 1) for a, c in zip(lo, hi, strict=True))
+            continue
         n_in = [max(1, round((hi - lo) / dp)) for lo, hi in zip(b.min, b.max, strict=True)]
         if b.type == "tank":
             total += math.prod(n + 2 * layers for n in n_in) - math.prod(n_in)
@@ -257,14 +300,21 @@ def build(scene: Scene) -> Model:
     rho0 = scene.material.density
 
     fluid, vel, top, blocks, block_id, p_field = [], [], [], [], [], []
+    log = []
     for bi, blk in enumerate(scene.fluid_blocks):
-        pts = _lattice(np.array(blk.min), np.array(blk.max), dp, d)
+        if blk.type == "mesh":
+            pts = _mesh_particles(scene, blk, f"fluid_blocks[{bi}]", dp, log=log)
+            lo, hi = pts.min(axis=0) - 0.5 * dp, pts.max(axis=0) + 0.5 * dp  # the lattice cells it fills
+            v_field, p_blk = np.zeros_like(pts), np.zeros(len(pts))
+        else:
+            lo, hi = np.array(blk.min), np.array(blk.max)
+            pts = _lattice(lo, hi, dp, d)
+            v_field, p_blk = velocity_field(blk.velocity_field, pts, rho0)
         fluid.append(pts)
-        v_field, p_blk = velocity_field(blk.velocity_field, pts, rho0)
         vel.append(np.tile(np.array(blk.velocity), (len(pts), 1)) + v_field)
         p_field.append(p_blk)
-        top.append(np.full(len(pts), blk.max[up]))
-        blocks.append((np.array(blk.min), np.array(blk.max)))
+        top.append(np.full(len(pts), hi[up]))
+        blocks.append((lo, hi))
         block_id.append(np.full(len(pts), bi))
     fluid = np.concatenate(fluid)
     block_id = np.concatenate(block_id)
@@ -272,7 +322,7 @@ def build(scene: Scene) -> Model:
     vel = np.concatenate(vel)
     top = np.concatenate(top)
 
-    bnd = _boundary_particles(scene, dp, layers_auto)
+    bnd = _boundary_particles(scene, dp, layers_auto, log)
     clash = near(fluid, bnd, 0.5 * dp)
     if np.any(clash):
         k = int(np.argmax(clash))
@@ -341,4 +391,5 @@ def build(scene: Scene) -> Model:
         depth_b = np.where(cover, np.maximum(depth_b, hi[up] - bnd[:, up]), depth_b)
     rho_b = np.where(depth_b > 0.0, model.hydrostatic_density(depth_b), rho0)
     model.rho = np.concatenate([rho_f, rho_b]).astype(np.float32)
+    model.geometry_log = log
     return model

@@ -198,6 +198,8 @@ def run(scene, args) -> int:
             f"{out_dir}; device memory {sim.device_bytes / 2**20:.1f} MiB "
             f"({sim.device_bytes / n:.0f} bytes per particle)."
         )
+        for line in sim.model.geometry_log or []:
+            print(f"  mesh {line}")
         return 0
     end = scene.time.end
     n_frames = int(math.floor(end * scene.output.fps + 1e-9))
@@ -211,6 +213,8 @@ def run(scene, args) -> int:
             f"{out_dir}",
             flush=True,
         )
+        for line in sim.model.geometry_log or []:
+            print(f"  mesh {line}", flush=True)
     try:
         writer = OutputWriter(out_dir, formats, sim.run_info(resume=bool(args.resume)))
     except OSError as err:

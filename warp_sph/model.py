@@ -41,6 +41,7 @@ class Model:
         body_force: Any other constant acceleration, 3-vector [m/s^2].
         period: Domain length along each periodic axis, 0 along the others (3-vector) [m].
         c0_reason: How the sound speed was chosen (printed and written to run.json).
+        geometry_log: One line per body sampled from a mesh (triangles, particles, seconds), for the run's log.
     """
 
     x: np.ndarray
@@ -63,6 +64,7 @@ class Model:
     body_force: np.ndarray = None
     period: np.ndarray = None
     c0_reason: str = ""
+    geometry_log: list = None
 
     @property
     def n(self) -> int:

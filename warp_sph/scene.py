@@ -10,6 +10,7 @@ import math
 import pathlib
 from types import SimpleNamespace
 
+import numpy as np
 import yaml
 
 from warp_sph.schema import REQUIRED, SCENE, Key
@@ -170,7 +171,7 @@ class _Checker:
                     continue
                 if not isinstance(item, dict):
                     self.fail(ipath, f"must be a mapping of keys, got {item!r}")
-                tname = item.get("type")
+                tname = item.get("type", key.default_variant or None)
                 if tname not in key.variants:
                     self.fail(f"{ipath}.type", f"must be one of {', '.join(key.variants)}, got {tname!r}")
                 rest = {k: v for k, v in item.items() if k != "type"}
@@ -232,6 +233,40 @@ def _is_number(x) -> bool:
     return isinstance(x, int | float) and not isinstance(x, bool)
 
 
+def _check_mesh(scene: Scene, sec, path: str, fill: bool):
+    """A mesh boundary or fluid block: 3D, readable, not wholly outside the domain, closed if it is filled."""
+    from warp_sph import geometry
+
+    if scene.dimensions != 3:
+        raise SceneError(f"{path}.type", "mesh needs dimensions: 3 (meshes are surfaces in 3D)", scene.source)
+    mesh = geometry.load(sec, path, scene.base_dir, scene.source)
+    lo, hi = mesh.bounds
+    extent = hi - lo
+    if not np.all(np.isfinite(mesh.points)) or np.count_nonzero(extent > 0.0) < (3 if fill else 2):
+        raise SceneError(
+            path,
+            f"the placed mesh is degenerate: extent {np.round(extent, 9).tolist()} m (check scale and rotate)",
+            scene.source,
+        )
+    dmin, dmax = np.array(scene.domain.min), np.array(scene.domain.max)
+    if np.any(hi < dmin) or np.any(lo > dmax):
+        raise SceneError(
+            path,
+            f"{mesh.label} lies wholly outside the domain {scene.domain.min}..{scene.domain.max}: its bounds are "
+            f"{np.round(lo, 6).tolist()}..{np.round(hi, 6).tolist()} (check scale, rotate, translate and the "
+            "file's units)",
+            scene.source,
+        )
+    if fill:
+        open_edges = mesh.open_edges()
+        if open_edges:
+            raise SceneError(
+                f"{path}.file",
+                f"{mesh.label} is not closed ({open_edges} open edges): a mesh filled with fluid must be watertight",
+                scene.source,
+            )
+
+
 def _check_geometry(scene: Scene, source: str):
     """Cross-key checks: boxes ordered, blocks inside the domain, no fluid inside a solid, sane h."""
 
@@ -252,6 +287,9 @@ def _check_geometry(scene: Scene, source: str):
             fail("periodic", f"axis {axis!r} does not exist in {d}D (valid: {', '.join('xyz'[:d])})")
     boxes = []
     for i, b in enumerate(scene.boundaries):
+        if b.type == "mesh":
+            _check_mesh(scene, b, f"boundaries[{i}]", fill=False)
+            continue
         ordered(b.min, b.max, f"boundaries[{i}]")
         if b.type == "tank" and scene.periodic:
             fail(f"boundaries[{i}].type", "a tank closes every axis; with periodic axes make the walls from boxes")
@@ -260,6 +298,9 @@ def _check_geometry(scene: Scene, source: str):
     eps = 1e-9 * dp
     for i, blk in enumerate(scene.fluid_blocks):
         path = f"fluid_blocks[{i}]"
+        if blk.type == "mesh":
+            _check_mesh(scene, blk, path, fill=True)
+            continue
         ordered(blk.min, blk.max, path)
         for a in range(d):
             if blk.max[a] - blk.min[a] < dp * (1 - 1e-9):
@@ -275,6 +316,8 @@ def _check_geometry(scene: Scene, source: str):
                 fail(path, f"overlaps the solid box boundaries[{j}] (min {box.min} max {box.max})")
         for j in range(i):
             other = scene.fluid_blocks[j]
+            if other.type == "mesh":
+                continue
             if all(blk.min[a] < other.max[a] - eps and other.min[a] < blk.max[a] - eps for a in range(d)):
                 fail(path, f"overlaps fluid_blocks[{j}]")
     s = scene.solver

@@ -33,6 +33,7 @@ class Key:
         keys: Sub-keys of ``section`` and ``blocks``.
         variants: For ``variants``: type name -> sub-keys.
         min_items: Fewest list items for ``blocks``, ``variants`` and ``choices``.
+        default_variant: For ``variants``: the type of an item that gives none (empty: ``type`` is required).
     """
 
     kind: str
@@ -47,9 +48,24 @@ class Key:
     keys: dict = field(default_factory=dict)
     variants: dict = field(default_factory=dict)
     min_items: int = 0
+    default_variant: str = ""
 
 
 KERNEL_NAMES = tuple(KERNELS)
+
+# A mesh from a file, placed in the scene (3D scenes only).
+_MESH = {
+    "file": Key(
+        "str",
+        "mesh file: STL, OBJ, PLY (or VTK) through pyvista, or USD (.usd/.usda/.usdc); relative to the scene file",
+    ),
+    "prim": Key("str", "USD files: path of the UsdGeom.Mesh prim (empty: the file's only mesh)", default=""),
+    "scale": Key(
+        "float", "uniform scale applied first (e.g. 0.001 for a mesh in mm)", default=1.0, low=0.0, low_open=True
+    ),
+    "rotate": Key("vector", "rotation about x, then y, then z (fixed axes), after scaling", default=None, unit="deg"),
+    "translate": Key("vector", "translation applied last", default=None, unit="m"),
+}
 
 _BOUNDARY_COMMON = {
     "min": Key("vector", "lower corner of the inside (tank) or of the solid (box)", unit="m"),
@@ -191,35 +207,44 @@ SCENE = Key(
             },
         ),
         "fluid_blocks": Key(
-            "blocks",
-            "boxes filled with fluid particles on a lattice of spacing dp",
+            "variants",
+            "fluid particles on a lattice of spacing dp: boxes (type box, the default) or the inside of a closed mesh "
+            "(type mesh, 3D: the scene's lattice domain.min + (i + 1/2) dp, clipped to the domain)",
             min_items=1,
-            keys={
-                "min": Key("vector", "lower corner", unit="m"),
-                "max": Key("vector", "upper corner", unit="m"),
-                "velocity": Key("vector", "initial velocity", default=None, unit="m/s"),
-                "velocity_field": Key(
-                    "section",
-                    "an initial velocity field added to velocity (and its pressure, for taylor_green)",
-                    default=None,
-                    keys={
-                        "type": Key("choice", "the field", choices=("taylor_green",)),
-                        "amplitude": Key("float", "velocity amplitude U", default=1.0, unit="m/s", low=0.0),
-                        "wavelength": Key(
-                            "float",
-                            "period L of the field along each axis",
-                            default=1.0,
-                            unit="m",
-                            low=0.0,
-                            low_open=True,
-                        ),
-                    },
-                ),
+            default_variant="box",
+            variants={
+                "box": {
+                    "min": Key("vector", "lower corner", unit="m"),
+                    "max": Key("vector", "upper corner", unit="m"),
+                    "velocity": Key("vector", "initial velocity", default=None, unit="m/s"),
+                    "velocity_field": Key(
+                        "section",
+                        "an initial velocity field added to velocity (and its pressure, for taylor_green)",
+                        default=None,
+                        keys={
+                            "type": Key("choice", "the field", choices=("taylor_green",)),
+                            "amplitude": Key("float", "velocity amplitude U", default=1.0, unit="m/s", low=0.0),
+                            "wavelength": Key(
+                                "float",
+                                "period L of the field along each axis",
+                                default=1.0,
+                                unit="m",
+                                low=0.0,
+                                low_open=True,
+                            ),
+                        },
+                    ),
+                },
+                "mesh": {
+                    **_MESH,
+                    "velocity": Key("vector", "initial velocity", default=None, unit="m/s"),
+                },
             },
         ),
         "boundaries": Key(
             "variants",
-            "walls made of boundary particles",
+            "walls made of boundary particles: tanks, solid boxes, and solids from meshes (type mesh, 3D: the "
+            "scene's lattice inside the closed surface, `layers` deep)",
             default=[],
             variants={
                 "tank": {
@@ -227,6 +252,11 @@ SCENE = Key(
                     "open_top": Key("bool", "leave out the wall above the fluid (against gravity)", default=False),
                 },
                 "box": dict(_BOUNDARY_COMMON),
+                "mesh": {
+                    **_MESH,
+                    "layers": _BOUNDARY_COMMON["layers"],
+                    "name": Key("str", "the body's name (force probes, messages; default: mesh_K)", default=""),
+                },
             },
         ),
         "time": Key(
@@ -348,7 +378,8 @@ def describe(key: Key = SCENE, path: str = "", indent: int = 0) -> list:
     items = list(key.keys.items())
     if key.kind == "variants":
         for tname, sub in key.variants.items():
-            lines.append(f"{pad}- type: {tname}")
+            default = "  (the default: type may be left out)" if tname == key.default_variant else ""
+            lines.append(f"{pad}- type: {tname}{default}")
             lines.extend(describe(Key("section", "", keys=sub), path, indent + 1))
         return lines
     for name, sub in items:

@@ -1,0 +1,228 @@
+"""Geometry from files: triangle meshes (STL, OBJ, PLY through pyvista; ``UsdGeom.Mesh`` prims through usd-core),
+placed by a scene's ``scale``, ``rotate`` and ``translate``, and sampled on the scene's lattice with Warp's mesh
+queries (:mod:`warp_sph.kernels.geometry`).
+
+The scene's lattice is ``domain.min + (i + 1/2) dp`` along every axis: the lattice a box block or box wall
+whose faces lie on it is filled with, so a mesh of such a box gives the same particles as the primitive.
+"""
+
+import math
+import pathlib
+import time
+import warnings
+
+import numpy as np
+
+from warp_sph.scene import SceneError
+
+MESH_SUFFIXES = (".stl", ".obj", ".ply", ".vtk", ".vtp")
+USD_SUFFIXES = (".usd", ".usda", ".usdc")
+
+
+class Mesh:
+    """A triangle mesh placed in the scene.
+
+    Attributes:
+        points: (n, 3) float64 vertices [m], transformed.
+        triangles: (m, 3) int32 vertex indices.
+        label: What the scene calls it (its key path and file name), for messages.
+    """
+
+    def __init__(self, points, triangles, label):
+        self.points = np.asarray(points, dtype=np.float64)
+        self.triangles = np.asarray(triangles, dtype=np.int32)
+        self.label = label
+
+    @property
+    def bounds(self):
+        """(lower, upper) corners of the bounding box [m]."""
+        return self.points.min(axis=0), self.points.max(axis=0)
+
+    def open_edges(self) -> int:
+        """Edges used by one triangle only (0 for a closed, watertight surface)."""
+        t = self.triangles
+        edges = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
+        _, counts = np.unique(edges, axis=0, return_counts=True)
+        return int(np.count_nonzero(counts == 1))
+
+
+def rotation_matrix(degrees) -> np.ndarray:
+    """R = Rz Ry Rx for angles [deg] about x, then y, then z (fixed axes)."""
+    ax, ay, az = (math.radians(a) for a in degrees)
+    rx = np.array([[1, 0, 0], [0, math.cos(ax), -math.sin(ax)], [0, math.sin(ax), math.cos(ax)]])
+    ry = np.array([[math.cos(ay), 0, math.sin(ay)], [0, 1, 0], [-math.sin(ay), 0, math.cos(ay)]])
+    rz = np.array([[math.cos(az), -math.sin(az), 0], [math.sin(az), math.cos(az), 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def _read_triangles(path: pathlib.Path, prim: str, key: str, source: str):
+    suffix = path.suffix.lower()
+    if suffix in USD_SUFFIXES:
+        return _read_usd(path, prim, key, source)
+    if suffix not in MESH_SUFFIXES:
+        raise SceneError(
+            f"{key}.file",
+            f"{path.name}: unknown mesh format {suffix!r} (valid: {', '.join(MESH_SUFFIXES + USD_SUFFIXES)})",
+            source,
+        )
+    import pyvista as pv
+
+    try:
+        # VTK's own error printout and pyvista's warning: the scene error below says it in one line.
+        with pv.vtk_verbosity("off"), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            mesh = pv.read(str(path))
+        surface = mesh.extract_surface() if not isinstance(mesh, pv.PolyData) else mesh
+        surface = surface.triangulate()
+    except Exception as err:  # pyvista and VTK raise many kinds for a bad file
+        raise SceneError(f"{key}.file", f"{path}: cannot be read as a mesh ({err})", source) from None
+    faces = np.asarray(surface.faces)
+    if surface.n_cells == 0 or len(faces) == 0:
+        raise SceneError(f"{key}.file", f"{path}: cannot be read as a mesh (no triangles in it)", source)
+    return np.asarray(surface.points, dtype=np.float64), faces.reshape(-1, 4)[:, 1:]
+
+
+def _read_usd(path, prim, key, source):
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(path))
+    if stage is None:
+        raise SceneError(f"{key}.file", f"{path}: cannot be opened as a USD stage", source)
+    if prim:
+        target = stage.GetPrimAtPath(prim)
+        if not target or not target.IsA(UsdGeom.Mesh):
+            raise SceneError(f"{key}.prim", f"{prim!r} is not a UsdGeom.Mesh in {path.name}", source)
+    else:
+        meshes = [p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)]
+        if len(meshes) != 1:
+            names = ", ".join(str(p.GetPath()) for p in meshes[:5]) or "none"
+            raise SceneError(
+                f"{key}.prim", f"{path.name} holds {len(meshes)} UsdGeom.Mesh prims ({names}): name one", source
+            )
+        target = meshes[0]
+    mesh = UsdGeom.Mesh(target)
+    # The prim's own transform to the stage's world frame, then the scene's placement.
+    world = np.array(UsdGeom.Xformable(target).ComputeLocalToWorldTransform(Usd.TimeCode.Default()))
+    pts = np.array(mesh.GetPointsAttr().Get(), dtype=np.float64)
+    pts = pts @ world[:3, :3] + world[3, :3]
+    counts = np.array(mesh.GetFaceVertexCountsAttr().Get(), dtype=np.int64)
+    index = np.array(mesh.GetFaceVertexIndicesAttr().Get(), dtype=np.int64)
+    tris = []
+    start = 0
+    for c in counts:  # fan-triangulate each polygon
+        for k in range(1, c - 1):
+            tris.append((index[start], index[start + k], index[start + k + 1]))
+        start += c
+    if not tris:
+        raise SceneError(f"{key}.file", f"{path}: the mesh holds no triangles", source)
+    return pts, np.array(tris, dtype=np.int64)
+
+
+_CACHE = {}
+
+
+def load(section, key: str, base_dir, source: str) -> Mesh:
+    """The mesh of a scene section with ``file``, ``prim``, ``scale``, ``rotate``, ``translate`` (cached).
+
+    Raises:
+        SceneError: naming ``KEY.file`` (missing, unreadable, no triangles) or ``KEY.prim``.
+    """
+    path = pathlib.Path(section.file)
+    if not path.is_absolute():
+        path = pathlib.Path(base_dir) / path
+    if not path.is_file():
+        raise SceneError(f"{key}.file", f"{path}: no such file", source)
+    cache_key = (str(path.resolve()), path.stat().st_mtime_ns, section.prim, section.scale, tuple(section.rotate))
+    cache_key += (tuple(section.translate),)
+    if cache_key not in _CACHE:
+        pts, tris = _read_triangles(path, section.prim, key, source)
+        pts = (pts * section.scale) @ rotation_matrix(section.rotate).T + np.asarray(section.translate)
+        _CACHE[cache_key] = (pts, tris)
+    pts, tris = _CACHE[cache_key]
+    return Mesh(pts, tris, f"{key} ({path.name})")
+
+
+def _lattice_block(lower, upper, origin, dp):
+    """First point ``origin + (lo + 1/2) dp`` (3,) and counts (3,) of the scene lattice's points inside
+    [lower, upper]."""
+    lo = np.floor((np.asarray(lower) - origin) / dp - 0.5 + 1e-9).astype(np.int64)
+    hi = np.ceil((np.asarray(upper) - origin) / dp - 0.5 - 1e-9).astype(np.int64)
+    lo = np.maximum(lo, np.floor((np.asarray(lower) - origin) / dp - 0.5).astype(np.int64))
+    return origin + (lo + 0.5) * dp, np.maximum(hi - lo + 1, 0)
+
+
+def sample(mesh: Mesh, origin, dp: float, shell: float = None, clip=None, device=None):
+    """Scene-lattice points inside ``mesh``: all of them (``shell`` None: a fluid fill, the mesh must be
+    closed) or those within ``shell`` [m] of the surface (a wall's layers). ``clip`` = (lower, upper) limits
+    the search box.
+
+    A fill casts one ray per lattice row and counts surface crossings (:func:`kernels.geometry.inside_rows`);
+    a shell first keeps the points within ``shell`` of the surface (a bounded distance query), then tests only
+    those for inside-ness by the mesh's winding number (robust where a wall's mesh has small gaps).
+
+    Returns:
+        ``(points (k, 3), seconds)``.
+    """
+    import warp as wp
+
+    from warp_sph.kernels import geometry as kg
+
+    start = time.perf_counter()
+    lower, upper = mesh.bounds
+    if clip is not None:
+        lower, upper = np.maximum(lower, clip[0]), np.minimum(upper, clip[1])
+    first, counts = _lattice_block(lower, upper, np.asarray(origin, np.float64), dp)
+    if np.any(upper < lower) or np.any(counts == 0):
+        return np.zeros((0, 3)), time.perf_counter() - start
+    device = wp.get_device(device)
+    wmesh = wp.Mesh(
+        points=wp.array(mesh.points.astype(np.float32), dtype=wp.vec3, device=device),
+        indices=wp.array(mesh.triangles.astype(np.int32).ravel(), dtype=int, device=device),
+        support_winding_number=shell is not None,
+    )
+    nx, ny, nz = (int(c) for c in counts)
+    if shell is None:
+        flags = wp.zeros((ny * nz, nx), dtype=int, device=device)
+        bad = wp.zeros(ny * nz, dtype=int, device=device)
+        wp.launch(
+            kg.inside_rows,
+            ny * nz,
+            inputs=[wmesh.id, wp.vec3(*first.tolist()), float(dp), nx, ny],
+            outputs=[flags, bad],
+            device=device,
+        )
+        flags = flags.numpy()
+        bad_rows = np.flatnonzero(bad.numpy())
+        if len(bad_rows):  # rays that grazed the surface: test their points one by one (winding number)
+            wmesh = wp.Mesh(points=wmesh.points, indices=wmesh.indices, support_winding_number=True)
+            i = np.tile(np.arange(nx), len(bad_rows))
+            r = np.repeat(bad_rows, nx)
+            pts = first + np.stack([i, r % ny, r // ny], axis=1) * dp
+            inside = _winding_inside(wmesh, pts, float(np.linalg.norm(upper - lower) + dp), device)
+            flags[r, i] = inside
+        row, i = np.nonzero(flags)
+        idx = np.stack([i, row % ny, row // ny], axis=1)
+        return first + idx * dp, time.perf_counter() - start
+    axes = [first[a] + np.arange(counts[a]) * dp for a in range(3)]
+    candidates = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
+    x = wp.array(candidates.astype(np.float32), dtype=wp.vec3, device=device)
+    dist = wp.zeros(len(candidates), dtype=float, device=device)
+    wp.launch(kg.surface_distance, len(candidates), inputs=[wmesh.id, x, float(shell)], outputs=[dist], device=device)
+    near = np.flatnonzero(dist.numpy() < shell)
+    if len(near) == 0:
+        return np.zeros((0, 3)), time.perf_counter() - start
+    inside = _winding_inside(wmesh, candidates[near], float(np.linalg.norm(upper - lower) + dp), device)
+    return candidates[near[inside == 1]], time.perf_counter() - start
+
+
+def _winding_inside(wmesh, points, reach, device):
+    """1 where a point (n, 3) is inside ``wmesh`` (built with winding-number support) by its winding number."""
+    import warp as wp
+
+    from warp_sph.kernels import geometry as kg
+
+    x = wp.array(points.astype(np.float32), dtype=wp.vec3, device=device)
+    inside = wp.zeros(len(points), dtype=int, device=device)
+    dist = wp.zeros(len(points), dtype=float, device=device)
+    wp.launch(kg.inside_distance, len(points), inputs=[wmesh.id, x, reach], outputs=[inside, dist], device=device)
+    return inside.numpy()
