@@ -38,13 +38,14 @@ def inside_distance(
 def inside_rows(
     mesh: wp.uint64,
     origin: wp.vec3,
-    dp: float,
+    spacing: wp.vec3,
     nx: int,
     ny: int,
     inside_out: wp.array2d[int],
     bad_out: wp.array[int],
 ):
-    """Inside flags of a block of lattice points ``origin + (i, j, k) dp``, one thread per row (j, k) along x:
+    """Inside flags of a block of lattice points ``origin + (i, j, k) * spacing``, one thread per row (j, k)
+    along x:
     a ray cast along +x from before the row counts the surface's crossings, entering (the ray meets a face from
     its front) and leaving, so each point between two crossings knows its depth. For closed meshes; about
     ``nx`` times fewer mesh queries than a point-by-point test. A second hit at the same place with the same
@@ -53,7 +54,8 @@ def inside_rows(
     row = wp.tid()
     j = row % ny
     k = row // ny
-    start = origin + wp.vec3(-dp, float(j) * dp, float(k) * dp)
+    dp = spacing[0]
+    start = origin + wp.vec3(-dp, float(j) * spacing[1], float(k) * spacing[2])
     direction = wp.vec3(1.0, 0.0, 0.0)
     span = float(nx + 1) * dp
     # Restart each cast past the last hit by more than float32 round-off at these coordinates.

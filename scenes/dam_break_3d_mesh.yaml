@@ -1,5 +1,5 @@
 # The dam_break_3d scene with its box obstacle read from an STL mesh (scenes/meshes/make_meshes.py writes it):
-# the mesh is sampled on the scene lattice, so the box is 11 particles across instead of the primitive's 10.
+# sampled on the lattice of its bounding box, it gives the particles of the box primitive.
 # SPHERIC Test 2 (Kleefsman et al. 2005, J. Comput. Phys. 206, 363-393): a 3D dam break hitting a box.
 # Tank 3.22 x 1.0 x 1.0 m (x along, y across, z up); water column x in [1.992, 3.22], 0.55 m high;
 # box obstacle 0.161 x 0.403 x 0.161 m. dp = 0.04 m is coarse enough for a laptop CPU (about 10k fluid

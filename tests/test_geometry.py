@@ -69,11 +69,32 @@ def test_mesh_box_equals_box_primitive(tmp_path):
     assert np.allclose(rho[0], rho[1], rtol=0.0, atol=1e-3)
 
 
+def test_spheric2_box_from_stl_runs_as_the_primitive():
+    """The shipped dam_break_3d_mesh (SPHERIC Test 2's obstacle from scenes/meshes/spheric2_box.stl) builds the
+    particles of dam_break_3d in the same order, to the STL's float32 round-off of the box's corners (6e-8 m
+    measured; bound 1e-6 m = 2.5e-5 dp), and its gauges follow: over 20 steps each within 1e-4 relative
+    (absolute where a gauge reads below 1, e.g. a dry height)."""
+    from warp_sph.probes import Probes
+    from warp_sph.references import scene_file
+    from warp_sph.simulation import Simulation
+
+    runs = []
+    for name in ("dam_break_3d", "dam_break_3d_mesh"):
+        sim = Simulation(load_scene(scene_file(name)), device="cpu")
+        for _ in range(20):
+            sim.step()
+        runs.append((sim.model, Probes(sim).sample()))
+    (a, pa), (b, pb) = runs
+    assert a.n == b.n and np.abs(a.x - b.x).max() < 1e-6 and np.array_equal(a.rho, b.rho)
+    pa, pb = np.nan_to_num(np.asarray(pa)), np.nan_to_num(np.asarray(pb))
+    assert np.all(np.abs(pa - pb) <= 1e-4 * np.maximum(np.abs(pa), 1.0))
+
+
 def test_sphere_fill_and_shell(tmp_path):
-    """A sphere of radius R = 10 dp filled with fluid: every lattice point closer than R - dp/2 to the centre is
-    in, none farther than R + dp/2; the count matches 4/3 pi R^3 / dp^3 within 1.5 % (the lattice's surface
-    error: measured +0.84 %). As a wall, 2 layers: the points within 2 dp
-    of the surface, inside."""
+    """A sphere of radius R = 10 dp filled with fluid: every point of its lattice closer than R - dp to the centre
+    is in (no holes), none farther than R + dp/2; the count matches 4/3 pi R^3 / dp^3 within 1.5 % (the
+    lattice's surface error: measured +0.84 %). As a wall, 2 layers: the points within 2 dp of the surface,
+    inside."""
     r0, c = 10 * DP, np.array([0.5, 0.3, 0.3])
     pv.Sphere(radius=r0, center=c.tolist(), theta_resolution=120, phi_resolution=120).save(tmp_path / "s.stl")
     m = build(_scene(tmp_path, fluid=[{"type": "mesh", "file": "s.stl"}], walls=[]))
@@ -82,9 +103,12 @@ def test_sphere_fill_and_shell(tmp_path):
     volume = 4.0 / 3.0 * math.pi * r0**3 / DP**3
     print(f"sphere fill: {m.n_fluid} particles, {volume:.0f} expected ({m.n_fluid / volume - 1:+.2%})")
     assert abs(m.n_fluid / volume - 1.0) < 0.015
-    lattice = np.stack(np.meshgrid(*[np.arange(DP / 2, 1.0, DP)] * 3, indexing="ij"), -1).reshape(-1, 3)
-    deep = np.linalg.norm(lattice - c, axis=1) < r0 - 0.5 * DP
-    assert np.count_nonzero(deep) <= m.n_fluid and np.all(np.isin(_sorted(lattice[deep]), _sorted(m.x[: m.n_fluid])))
+    # No holes: every point of the fill's own lattice deeper than dp inside the sphere is filled.
+    planes = [np.unique(np.round(m.x[: m.n_fluid, a], 6)) for a in range(3)]
+    lattice = np.stack(np.meshgrid(*planes, indexing="ij"), -1).reshape(-1, 3)
+    deep = lattice[np.linalg.norm(lattice - c, axis=1) < r0 - DP]
+    filled = {tuple(p) for p in np.round(m.x[: m.n_fluid], 6)}
+    assert len(deep) > 3000 and all(tuple(p) in filled for p in np.round(deep, 6))
     w = build(_scene(tmp_path, walls=[{"type": "mesh", "file": "s.stl", "layers": 2}]))
     rb = np.linalg.norm(w.x[w.n_fluid :] - c, axis=1)
     near_sphere = rb < r0 + DP

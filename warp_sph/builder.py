@@ -76,9 +76,8 @@ def _mesh_particles(scene: Scene, sec, path: str, dp: float, shell=None, log=Non
     from warp_sph import geometry
 
     mesh = geometry.load(sec, path, scene.base_dir, scene.source)
-    dmin = np.array(scene.domain.min, dtype=np.float64)
-    clip = (dmin, np.array(scene.domain.max, dtype=np.float64)) if shell is None else None
-    pts, seconds = geometry.sample(mesh, dmin, dp, shell=shell, clip=clip)
+    clip = (np.array(scene.domain.min, np.float64), np.array(scene.domain.max, np.float64)) if shell is None else None
+    pts, seconds = geometry.sample(mesh, dp, shell=shell, clip=clip)
     what = "fluid particles" if shell is None else "boundary particles"
     if len(pts) == 0:
         raise SceneError(

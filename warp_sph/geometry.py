@@ -2,8 +2,9 @@
 placed by a scene's ``scale``, ``rotate`` and ``translate``, and sampled on the scene's lattice with Warp's mesh
 queries (:mod:`warp_sph.kernels.geometry`).
 
-The scene's lattice is ``domain.min + (i + 1/2) dp`` along every axis: the lattice a box block or box wall
-whose faces lie on it is filled with, so a mesh of such a box gives the same particles as the primitive.
+A mesh is sampled on the lattice of its bounding box, as the box primitives are: round(L / dp) points per axis
+at spacing s = L / round(L / dp), centred in their cells (``min + (i + 1/2) s``), so a box mesh gives exactly
+the particles of the ``box`` primitive of the same bounds, and a fill meets a box wall at the spacing it has.
 """
 
 import math
@@ -142,19 +143,19 @@ def load(section, key: str, base_dir, source: str) -> Mesh:
     return Mesh(pts, tris, f"{key} ({path.name})")
 
 
-def _lattice_block(lower, upper, origin, dp):
-    """First point ``origin + (lo + 1/2) dp`` (3,) and counts (3,) of the scene lattice's points inside
-    [lower, upper]."""
-    lo = np.floor((np.asarray(lower) - origin) / dp - 0.5 + 1e-9).astype(np.int64)
-    hi = np.ceil((np.asarray(upper) - origin) / dp - 0.5 - 1e-9).astype(np.int64)
-    lo = np.maximum(lo, np.floor((np.asarray(lower) - origin) / dp - 0.5).astype(np.int64))
-    return origin + (lo + 0.5) * dp, np.maximum(hi - lo + 1, 0)
+def _lattice_block(lower, upper, dp):
+    """First point ``lower + s / 2`` (3,), spacing s (3,) and counts n (3,) of the lattice that fills the box
+    [lower, upper] face to face: n = round(L / dp), s = L / n per axis (n = 0 below half a spacing)."""
+    length = np.asarray(upper, np.float64) - np.asarray(lower, np.float64)
+    counts = np.round(length / dp).astype(np.int64)
+    spacing = np.where(counts > 0, length / np.maximum(counts, 1), dp)
+    return np.asarray(lower, np.float64) + 0.5 * spacing, spacing, counts
 
 
-def sample(mesh: Mesh, origin, dp: float, shell: float = None, clip=None, device=None):
-    """Scene-lattice points inside ``mesh``: all of them (``shell`` None: a fluid fill, the mesh must be
-    closed) or those within ``shell`` [m] of the surface (a wall's layers). ``clip`` = (lower, upper) limits
-    the search box.
+def sample(mesh: Mesh, dp: float, shell: float = None, clip=None, device=None):
+    """Lattice points (see the module docstring) inside ``mesh``: all of them (``shell`` None: a fluid fill,
+    the mesh must be closed) or those within ``shell`` [m] of the surface (a wall's layers). ``clip`` =
+    (lower, upper) limits the search box.
 
     A fill casts one ray per lattice row and counts surface crossings (:func:`kernels.geometry.inside_rows`);
     a shell first keeps the points within ``shell`` of the surface (a bounded distance query), then tests only
@@ -171,8 +172,10 @@ def sample(mesh: Mesh, origin, dp: float, shell: float = None, clip=None, device
     lower, upper = mesh.bounds
     if clip is not None:
         lower, upper = np.maximum(lower, clip[0]), np.minimum(upper, clip[1])
-    first, counts = _lattice_block(lower, upper, np.asarray(origin, np.float64), dp)
-    if np.any(upper < lower) or np.any(counts == 0):
+    if np.any(upper < lower):
+        return np.zeros((0, 3)), time.perf_counter() - start
+    first, spacing, counts = _lattice_block(lower, upper, dp)
+    if np.any(counts == 0):
         return np.zeros((0, 3)), time.perf_counter() - start
     device = wp.get_device(device)
     wmesh = wp.Mesh(
@@ -187,7 +190,7 @@ def sample(mesh: Mesh, origin, dp: float, shell: float = None, clip=None, device
         wp.launch(
             kg.inside_rows,
             ny * nz,
-            inputs=[wmesh.id, wp.vec3(*first.tolist()), float(dp), nx, ny],
+            inputs=[wmesh.id, wp.vec3(*first.tolist()), wp.vec3(*spacing.tolist()), nx, ny],
             outputs=[flags, bad],
             device=device,
         )
@@ -197,13 +200,14 @@ def sample(mesh: Mesh, origin, dp: float, shell: float = None, clip=None, device
             wmesh = wp.Mesh(points=wmesh.points, indices=wmesh.indices, support_winding_number=True)
             i = np.tile(np.arange(nx), len(bad_rows))
             r = np.repeat(bad_rows, nx)
-            pts = first + np.stack([i, r % ny, r // ny], axis=1) * dp
+            pts = first + np.stack([i, r % ny, r // ny], axis=1) * spacing
             inside = _winding_inside(wmesh, pts, float(np.linalg.norm(upper - lower) + dp), device)
             flags[r, i] = inside
         row, i = np.nonzero(flags)
         idx = np.stack([i, row % ny, row // ny], axis=1)
-        return first + idx * dp, time.perf_counter() - start
-    axes = [first[a] + np.arange(counts[a]) * dp for a in range(3)]
+        idx = idx[np.lexsort((idx[:, 2], idx[:, 1], idx[:, 0]))]  # x slowest, z fastest: the primitives' order
+        return first + idx * spacing, time.perf_counter() - start
+    axes = [first[a] + np.arange(counts[a]) * spacing[a] for a in range(3)]
     candidates = np.stack([g.ravel() for g in np.meshgrid(*axes, indexing="ij")], axis=1)
     x = wp.array(candidates.astype(np.float32), dtype=wp.vec3, device=device)
     dist = wp.zeros(len(candidates), dtype=float, device=device)

@@ -209,7 +209,7 @@ SCENE = Key(
         "fluid_blocks": Key(
             "variants",
             "fluid particles on a lattice of spacing dp: boxes (type box, the default) or the inside of a closed mesh "
-            "(type mesh, 3D: the scene's lattice domain.min + (i + 1/2) dp, clipped to the domain)",
+            "(type mesh, 3D: the lattice of its bounding box clipped to the domain, round(L / dp) particles per axis)",
             min_items=1,
             default_variant="box",
             variants={
@@ -244,7 +244,7 @@ SCENE = Key(
         "boundaries": Key(
             "variants",
             "walls made of boundary particles: tanks, solid boxes, and solids from meshes (type mesh, 3D: the "
-            "scene's lattice inside the closed surface, `layers` deep)",
+            "lattice of the mesh's bounding box inside the closed surface, `layers` deep)",
             default=[],
             variants={
                 "tank": {
