@@ -442,3 +442,98 @@ def check_fluid(
     ):
         wp.atomic_add(count_out, CHECK_OUTSIDE, 1)
         wp.atomic_min(first_out, CHECK_OUTSIDE, pid)
+
+
+# --- the force the fluid exerts on each boundary particle (force probes) -------------------------------
+
+
+@wp.struct
+class WallForceOutputs:
+    """Attributes: force: (n,) force on each boundary particle from its fluid neighbours [N] (per metre of
+    depth in 2D; zero for fluid particles)."""
+
+    force: wp.array[wp.vec3]
+
+
+@wp.struct
+class WallForceParticle:
+    x: wp.vec3
+    active: bool
+    v: wp.vec3
+    v_visc: wp.vec3
+    rho: float
+    p_r2: float
+    c: float
+    f: wp.vec3
+
+
+@functools.cache
+def wall_force_pass(viscosity: int, wall: int) -> NeighbourPass:
+    """The pair forces of the rates pass seen from the wall: for boundary particle b and fluid neighbour f,
+    F_b = sum_f m^2 (p_f/rho_f^2 + p_b/rho_b^2 + Pi_fb) grad_f W_fb (minus the fluid's laminar term), the
+    negative of what the rates pass gives the fluid from b, so the sum over a body is the force on it."""
+    artificial = viscosity == VISCOSITY_ARTIFICIAL
+    laminar = viscosity == VISCOSITY_LAMINAR
+    adami_laminar = laminar and wall == WALL_ADAMI
+
+    @wp.func
+    def begin(i: int, consts: SphConstants, rec: Records, inputs: RatesInputs):
+        ai = rec.x_rho[i]
+        bi = rec.v_p[i]
+        q = WallForceParticle()
+        q.x = xyz(ai)
+        q.active = ai[3] <= 0.0
+        q.v = xyz(bi)
+        q.v_visc = q.v
+        if wp.static(adami_laminar):
+            if q.active:
+                q.v_visc = inputs.wall_velocity[i]
+        q.rho = wp.abs(ai[3])
+        q.p_r2 = bi[3]
+        q.c = sound_speed(consts, q.rho)
+        q.f = wp.vec3(0.0)
+        return q
+
+    @wp.func
+    def pair(
+        q: WallForceParticle,
+        j: int,
+        aj: wp.vec4,
+        rij: wp.vec3,
+        r2: float,
+        consts: SphConstants,
+        rec: Records,
+        inputs: RatesInputs,
+        outputs: WallForceOutputs,
+    ):
+        out = q
+        if aj[3] <= 0.0 or r2 == 0.0:
+            return out
+        bj = rec.v_p[j]
+        rhoj = aj[3]
+        r = wp.sqrt(r2)
+        dw = kernel_dwdr(consts.kernel, r)
+        grad = rij * (dw / r)  # grad_b W_bf = -grad_f W_fb
+        vij = q.v - xyz(bj)
+        pij = q.p_r2 + bj[3]
+        if wp.static(artificial):
+            vr = wp.dot(vij, rij)
+            if vr < 0.0:
+                mu = consts.half_support * vr / (r2 + consts.eta2)
+                c_ij = 0.5 * (q.c + sound_speed(consts, rhoj))
+                pij -= consts.alpha * c_ij * mu / (0.5 * (q.rho + rhoj))
+        m2 = consts.mass * consts.mass
+        out.f -= (m2 * pij) * grad
+        if wp.static(laminar):
+            visc = q.v_visc - xyz(bj)
+            out.f += (m2 * consts.nu * (q.rho + rhoj) / (q.rho * rhoj) * r * dw / (r2 + consts.eta2_laminar)) * visc
+        return out
+
+    @wp.func
+    def finish(
+        i: int, q: WallForceParticle, consts: SphConstants, rec: Records, inputs: RatesInputs, outputs: WallForceOutputs
+    ):
+        outputs.force[i] = q.f
+
+    name = f"wall_force_{'laminar' if laminar else 'artificial'}{'_adami' if adami_laminar else ''}"
+    return NeighbourPass(name, RatesInputs, WallForceOutputs, begin, pair, finish, boundary_sees_fluid_only=True)

@@ -142,3 +142,75 @@ def test_height_is_the_column_on_the_floor_not_a_splash():
     )
     wet, dry = Probes(sim).sample()
     assert abs(wet - 0.1) < DP and dry == 0.0
+
+
+def _walled_tank(dp, depth=0.4, width=0.4):
+    """Still water of ``depth`` in a tank of three named solid boxes (floor, left, right), 3 layers thick."""
+    t = 3 * dp
+    return {
+        "dimensions": 2,
+        "particle_spacing": dp,
+        "domain": {"min": [0.0, 0.0], "max": [width, 2 * depth]},
+        "gravity": [0.0, -9.81],
+        "solver": {"expected_max_speed": float(np.sqrt(9.81 * depth))},
+        "fluid_blocks": [{"min": [0.0, 0.0], "max": [width, depth]}],
+        "boundaries": [
+            {"type": "box", "name": "floor", "min": [-t, -t], "max": [width + t, 0.0]},
+            {"type": "box", "name": "left", "min": [-t, 0.0], "max": [0.0, 2 * depth]},
+            {"type": "box", "name": "right", "min": [width, 0.0], "max": [width + t, 2 * depth]},
+        ],
+        "time": {"end": 1.0},
+        "probes": [
+            {"type": "force", "body": "right", "about": [0.0, 0.0]},
+            {"type": "force", "body": "floor", "name": "bottom"},
+        ],
+    }
+
+
+def _settled_forces(dp, end, window, device):
+    sim = Simulation(load_scene(_walled_tank(dp)), device=device)
+    probes = Probes(sim)
+    samples = []
+    while sim.time < end - 1e-9:
+        sim.advance_to(min(end, sim.time + 0.01))
+        if sim.time >= end - window - 1e-9:
+            samples.append(probes.sample())
+    return dict(zip(probes.names, np.mean(samples, axis=0), strict=True))
+
+
+def test_force_probe_on_a_still_tank(device):
+    """Force probes on a still tank's walls (dp = H/20, averaged over t in [0.5, 1] s): the floor carries the
+    water's weight, rho g H W, within 0.2 % (measured -0.08 %); the side wall gets rho g H^2 / 2 per metre
+    within 5 % (measured -3.2 %, the dynamic walls' gap at this coarse spacing) acting at H/3: its moment
+    about the floor's corner, -rho g H^3 / 6, within 2 % (measured -0.9 %). The validation resolution
+    (H/40) is the slow test below."""
+    h, w, g, rho0 = 0.4, 0.4, 9.81, 1000.0
+    f = _settled_forces(h / 20, 1.0, 0.5, device)
+    weight, side, moment = rho0 * g * h * w, rho0 * g * h * h / 2, -rho0 * g * h**3 / 6
+    print({k: round(v, 2) for k, v in f.items()}, f["bottom_Fy"] / -weight - 1, f["right_Fx"] / side - 1)
+    assert f["bottom_Fy"] == pytest.approx(-weight, rel=2e-3)
+    assert f["right_Fx"] == pytest.approx(side, rel=0.05)
+    assert f["right_Mz"] == pytest.approx(moment, rel=0.02)
+
+
+@pytest.mark.slow
+def test_force_probe_hydrostatic_side_wall_validation():
+    """The mesh issue's validation: the force on a still tank's side wall, rho g H^2 / 2 per metre, within 2 %
+    after settling (dp = H/40, averaged over t in [1, 2] s): measured -1.76 % (-1.98 % over [0.5, 1] s)."""
+    h, g, rho0 = 0.4, 9.81, 1000.0
+    f = _settled_forces(h / 40, 2.0, 1.0, "cpu")
+    print(f["right_Fx"] / (rho0 * g * h * h / 2) - 1)
+    assert f["right_Fx"] == pytest.approx(rho0 * g * h * h / 2, rel=0.02)
+
+
+def test_force_probe_needs_a_named_body():
+    data = _walled_tank(0.02)
+    data["probes"] = [{"type": "force", "body": "lid"}]
+    with pytest.raises(
+        ValueError, match=r"probes\[0\].body: no boundary is named 'lid' \(boundaries: floor, left, right\)"
+    ):
+        load_scene(data)
+    data = _walled_tank(0.02)
+    data["boundaries"][2]["name"] = "left"
+    with pytest.raises(ValueError, match=r"boundaries\[2\].name: 'left' is already the name of boundaries\[1\]"):
+        load_scene(data)

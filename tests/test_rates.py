@@ -153,6 +153,28 @@ def test_dry_rows_skipped_exactly(device, tmp_path):
     assert float(s._dt_bound.numpy()[0]) == dt
 
 
+@pytest.mark.parametrize(
+    "option", [{}, {"viscosity_model": "laminar", "boundary_model": "adami"}], ids=["dynamic", "adami"]
+)
+def test_wall_forces_balance_the_fluid(option, device, tmp_path):
+    """Newton's third law between fluid and walls: fluid-fluid pair forces cancel, so the forces the fluid
+    exerts on the walls (force probes' pass) sum to -sum_f m (dv_f/dt - g), the fluid's total acceleration by
+    the walls (rates pass), within fp32 round-off: 1e-7 of the sum of |m a| (measured 4.8e-8 with dynamic
+    walls, 2.2e-8 with Adami walls and laminar viscosity)."""
+    data = _set(TINY, "solver", dict(TINY["solver"], sound_speed=10.0, **option))
+    data = _set(data, "material.viscosity", 1.0e-3)
+    sim = Simulation(load_scene(data, base_dir=tmp_path), device=device)
+    _disordered(sim)
+    _drho, acc, _ = _device_rates(sim)
+    m = sim.model
+    fluid_push = -(m.mass * (acc[: sim.n_fluid].astype(np.float64) - m.gravity)).sum(axis=0)
+    walls = sim.scheme.boundary_forces(sim.state).sum(axis=0)
+    scale = m.mass * np.abs(acc[: sim.n_fluid]).sum()
+    print(option, walls, fluid_push, np.abs(walls - fluid_push).max() / scale)
+    assert np.abs(walls).max() > 1e-3 * scale  # the walls do push
+    assert np.abs(walls - fluid_push).max() < 1e-7 * scale
+
+
 def test_periodic_rates_equal_brute_force(device):
     """The periodic variant of the rates pass: a doubly periodic box of disordered fluid, with nearest-image
     distances in the reference. Same bounds as the closed variant."""

@@ -92,8 +92,15 @@ def _mesh_particles(scene: Scene, sec, path: str, dp: float, shell=None, log=Non
     return pts
 
 
-def _boundary_particles(scene: Scene, dp: float, layers_auto: int, log=None):
-    """Particles (n, d) of every tank, box and mesh, later boundaries skipping places an earlier one holds."""
+def body_names(scene: Scene) -> list:
+    """Every boundary's name: its ``name``, or boundary_K."""
+    return [b.name or f"boundary_{i}" for i, b in enumerate(scene.boundaries)]
+
+
+def _boundary_particles(scene: Scene, dp: float, layers_auto: int, log=None, bodies=None):
+    """Particles (n, d) of every tank, box and mesh, later boundaries skipping places an earlier one holds.
+    ``bodies`` (a list) receives [name, first, end] per boundary: its particles' range among the boundary
+    particles."""
     d = scene.dimensions
     up = _up_axis(scene)
     chunks = []
@@ -129,6 +136,9 @@ def _boundary_particles(scene: Scene, dp: float, layers_auto: int, log=None):
         if chunks:
             pts = pts[~near(pts, np.concatenate(chunks), 0.5 * dp)]
         chunks.append(pts)
+    if bodies is not None:  # one chunk per boundary, in order
+        ends = np.cumsum([len(c) for c in chunks]).tolist()
+        bodies.extend([name, end - len(c), end] for name, c, end in zip(body_names(scene), chunks, ends, strict=True))
     if not chunks:
         return np.zeros((0, d))
     return np.concatenate(chunks)
@@ -321,7 +331,8 @@ def build(scene: Scene) -> Model:
     vel = np.concatenate(vel)
     top = np.concatenate(top)
 
-    bnd = _boundary_particles(scene, dp, layers_auto, log)
+    bodies = []
+    bnd = _boundary_particles(scene, dp, layers_auto, log, bodies)
     clash = near(fluid, bnd, 0.5 * dp)
     if np.any(clash):
         k = int(np.argmax(clash))
@@ -391,4 +402,6 @@ def build(scene: Scene) -> Model:
     rho_b = np.where(depth_b > 0.0, model.hydrostatic_density(depth_b), rho0)
     model.rho = np.concatenate([rho_f, rho_b]).astype(np.float32)
     model.geometry_log = log
+    # Each boundary's particle ids [first, end): boundary particles follow the fluid.
+    model.bodies = {name: (len(fluid) + first, len(fluid) + end) for name, first, end in bodies}
     return model

@@ -42,6 +42,7 @@ class Model:
         period: Domain length along each periodic axis, 0 along the others (3-vector) [m].
         c0_reason: How the sound speed was chosen (printed and written to run.json).
         geometry_log: One line per body sampled from a mesh (triangles, particles, seconds), for the run's log.
+        bodies: Boundary name -> its particles' id range (first, end), for force probes.
     """
 
     x: np.ndarray
@@ -65,6 +66,7 @@ class Model:
     period: np.ndarray = None
     c0_reason: str = ""
     geometry_log: list = None
+    bodies: dict = None
 
     @property
     def n(self) -> int:

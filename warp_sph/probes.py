@@ -19,6 +19,11 @@ Each probe is one column (time first):
                     most one kernel support above the floor and broken by no dry gap longer than one
                     support, where the fluid volume fraction sum_j V_j W(x - x_j) is at least 1/2 [m] (a
                     splash above the column is not the surface)
+    force           the force and moment the fluid exerts on a named boundary ``body``: the sum over its
+                    particles b of the rates pass's fluid-wall pair forces seen from the wall,
+                    F = sum_b sum_f m^2 (p_f/rho_f^2 + p_b/rho_b^2 + Pi_fb) grad_f W_fb [N], and
+                    M = sum_b (x_b - about) x F_b [N m] (per metre of depth in 2D); one column per component,
+                    NAME_Fx, NAME_Fy[, NAME_Fz], NAME_Mz (2D) or NAME_Mx, NAME_My, NAME_Mz (3D)
     kinetic_energy  sum_j m v_j^2 / 2 [J] (per metre of depth in 2D)
     mass            sum_j m [kg]
     max_velocity    max_j |v_j| [m/s]
@@ -26,6 +31,7 @@ Each probe is one column (time first):
 
 import math
 from collections import deque
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -47,10 +53,18 @@ class Probes:
 
     def __init__(self, sim):
         self.sim = sim
-        self.specs = list(sim.scene.probes)
+        self.specs = []
         counts = {}
         self.names = []
-        for p in self.specs:
+        d = sim.model.dimensions
+        components = ["Fx", "Fy"] + (["Fz", "Mx", "My", "Mz"] if d == 3 else ["Mz"])
+        for p in sim.scene.probes:
+            if p.type == "force":  # one column per component, each its own entry
+                for c in components:
+                    self.specs.append(SimpleNamespace(type="force_component", force=p, component=c))
+                    self.names.append(f"{p.name or p.body}_{c}")
+                continue
+            self.specs.append(p)
             k = counts.get(p.type, 0)
             counts[p.type] = k + 1
             default = (
@@ -59,6 +73,7 @@ class Probes:
                 else (f"{p.type}_{k}" if p.type in ("pressure", "height") else p.type)
             )
             self.names.append(p.name or default)
+        self._wall_forces = None  # (step, per-boundary-particle forces) of the last force sample
 
     def __len__(self):
         return len(self.specs)
@@ -75,8 +90,14 @@ class Probes:
         v = f["velocity"].astype(np.float64)
         rho = f["density"].astype(np.float64)
         out = []
+        forces = {}
         for p in self.specs:
-            if p.type == "front":
+            if p.type == "force_component":
+                key = id(p.force)
+                if key not in forces:
+                    forces[key] = self._force(p.force)
+                out.append(forces[key][p.component])
+            elif p.type == "front":
                 out.append(float(x[:, "xyz".index(p.axis)].max()))
             elif p.type == "pressure":
                 out.append(self._pressure(p, x, rho, f["pressure"].astype(np.float64)))
@@ -89,6 +110,28 @@ class Probes:
             else:
                 out.append(float(np.sqrt(np.max(np.sum(v * v, axis=1)))) if len(v) else 0.0)
         return out
+
+    def _force(self, p) -> dict:
+        """Force and moment components on body ``p.body`` (see the module docstring)."""
+        sim = self.sim
+        if self._wall_forces is None or self._wall_forces[0] != sim.steps:
+            self._wall_forces = (sim.steps, sim.scheme.boundary_forces(sim.state))
+        first, end = sim.model.bodies[p.body]
+        n_f = sim.n_fluid
+        f = self._wall_forces[1][first - n_f : end - n_f]
+        x = sim.model.x[first:end].astype(np.float64)  # walls do not move
+        about = np.zeros(3)
+        about[: sim.model.dimensions] = p.about
+        total = f.sum(axis=0)
+        moment = np.cross(x - about, f).sum(axis=0)
+        return {
+            "Fx": float(total[0]),
+            "Fy": float(total[1]),
+            "Fz": float(total[2]),
+            "Mx": float(moment[0]),
+            "My": float(moment[1]),
+            "Mz": float(moment[2]),
+        }
 
     def _weights(self, point, x):
         m = self.sim.model

@@ -339,5 +339,12 @@ def _check_geometry(scene: Scene, source: str):
                 "auto needs gravity, an initial velocity or solver.expected_max_speed to scale from; "
                 "give a number [m/s]",
             )
+    names = [b.name or f"boundary_{i}" for i, b in enumerate(scene.boundaries)]
+    for i in range(len(names)):
+        if names[i] in names[:i]:
+            fail(f"boundaries[{i}].name", f"{names[i]!r} is already the name of boundaries[{names.index(names[i])}]")
+    for k, p in enumerate(scene.probes):
+        if p.type == "force" and p.body not in names:
+            fail(f"probes[{k}].body", f"no boundary is named {p.body!r} (boundaries: {', '.join(names) or 'none'})")
     if scene.name == "":
         scene.name = pathlib.Path(source).stem if source != "scene" else "scene"

@@ -68,6 +68,7 @@ _MESH = {
 }
 
 _BOUNDARY_COMMON = {
+    "name": Key("str", "the body's name, for force probes (default: boundary_K, K its index)", default=""),
     "min": Key("vector", "lower corner of the inside (tank) or of the solid (box)", unit="m"),
     "max": Key("vector", "upper corner of the inside (tank) or of the solid (box)", unit="m"),
     "layers": Key(
@@ -252,11 +253,7 @@ SCENE = Key(
                     "open_top": Key("bool", "leave out the wall above the fluid (against gravity)", default=False),
                 },
                 "box": dict(_BOUNDARY_COMMON),
-                "mesh": {
-                    **_MESH,
-                    "layers": _BOUNDARY_COMMON["layers"],
-                    "name": Key("str", "the body's name (force probes, messages; default: mesh_K)", default=""),
-                },
+                "mesh": {**_MESH, "layers": _BOUNDARY_COMMON["layers"], "name": _BOUNDARY_COMMON["name"]},
             },
         ),
         "time": Key(
@@ -340,6 +337,16 @@ SCENE = Key(
                 "height": {
                     "position": Key("vector", "where: the up coordinate is ignored", unit="m"),
                     "name": Key("str", "column name (default: height_K)", default=""),
+                },
+                "force": {
+                    "body": Key("str", "name of the boundary the fluid pushes on (boundaries[K].name)"),
+                    "about": Key("vector", "point the moment is taken about", default=None, unit="m"),
+                    "name": Key(
+                        "str",
+                        "column prefix (default: the body's name): NAME_Fx, NAME_Fy[, NAME_Fz] [N] and the moment "
+                        "NAME_Mz (2D) or NAME_Mx, NAME_My, NAME_Mz (3D) [N m]; per metre of depth in 2D",
+                        default="",
+                    ),
                 },
                 "kinetic_energy": {"name": Key("str", "column name", default="")},
                 "mass": {"name": Key("str", "column name", default="")},

@@ -99,6 +99,11 @@ class Scheme(abc.ABC):
         """Only particles [0, n_active) of the state take part from now on (the rest have escaped)."""
         self.n_active = int(n_active)
 
+    def boundary_forces(self, state: State) -> np.ndarray:
+        """The force [N] (per metre in 2D) the fluid exerts on each boundary particle, (n_boundary, 3) by
+        id - n_fluid (force probes)."""
+        raise NotImplementedError(f"{type(self).__name__} does not compute wall forces")
+
     def stats(self) -> dict:
         """Scheme-specific numbers for the progress line and run.json (e.g. iterations per step)."""
         return {}

@@ -168,6 +168,7 @@ class Wcsph(Scheme):
         self._walls_out = kcorr.WallOutputs()
         self._walls_out.wall_velocity = self.wall_velocity
         self._shift_in = kcorr.ShiftInputs()
+        self._wall_force = None  # allocated on the first force probe sample
         self._shift_out = kcorr.ShiftOutputs()
 
     @property
@@ -280,6 +281,40 @@ class Wcsph(Scheme):
         self.sort(state)
         self.density(self.sorted.rec)
         self.unpack(state)
+
+    def boundary_forces(self, state: State):
+        """The force [N] (per metre in 2D) the fluid exerts on each boundary particle, (n_boundary, 3) by
+        id - n_fluid: the rates pass's fluid-wall pair forces seen from the wall (``kernels.wcsph.wall_force_pass``),
+        evaluated on ``state`` (a diagnostic for force probes; the next step sorts again)."""
+        if self._wall_force is None:
+            self._wall_force = kw.WallForceOutputs()
+            self._wall_force.force = wp.zeros(self.n, dtype=wp.vec3, device=self.device)
+        _diffusion, viscosity, wall = scheme_options(self.scene.solver)
+        self.sort(state)
+        rec = self.sorted.rec
+        if self.summation:
+            self.density(rec)
+        if self.adami:
+            kn.launch(
+                kcorr.WALLS, self.cells, self.reach, self.consts, rec, self._walls_in, self._walls_out, self.device
+            )
+        self._wall_force.force.zero_()
+        kn.launch(
+            kw.wall_force_pass(viscosity, wall),
+            self.cells,
+            self.reach,
+            self.consts,
+            rec,
+            self._rates_in,
+            self._wall_force,
+            self.device,
+        )
+        ids = self.sorted.ids.numpy()[: self.n_active]
+        force = self._wall_force.force.numpy()[: self.n_active]
+        out = np.zeros((self.n - self.n_fluid, 3))
+        wall = ids >= self.n_fluid
+        out[ids[wall] - self.n_fluid] = force[wall]
+        return out
 
     def unpack(self, state: State):
         """Writes the sorted records back into ``state`` (cell order)."""
