@@ -39,23 +39,25 @@ wp.set_module_options({"enable_backward": False})
 def bin_particles(
     grid: CellGrid,
     x: wp.array[wp.vec3],
-    ids: wp.array[int],
-    n_fluid: int,
     keys_out: wp.array[int],
     values_out: wp.array[int],
     count_out: wp.array[int],
-    fluid_count_out: wp.array[int],
 ):
-    """Cell id of every particle (the sort key), its index (the sort value), and the count per cell of all
-    particles and of fluid particles (ids below ``n_fluid``)."""
+    """Cell id of every particle (the sort key), its index (the sort value), and the count per cell."""
     i = wp.tid()
     c = cell_coord(grid, x[i])
     cell = c[0] + grid.nx * (c[1] + grid.ny * c[2])
     keys_out[i] = cell
     values_out[i] = i
     wp.atomic_add(count_out, cell, 1)
-    if ids[i] < n_fluid:
-        wp.atomic_add(fluid_count_out, cell, 1)
+
+
+@wp.kernel
+def count_fluid(keys: wp.array[int], perm: wp.array[int], ids: wp.array[int], n_fluid: int, count_out: wp.array[int]):
+    """The fluid particles (ids below ``n_fluid``) per cell, from the sorted keys and the permutation."""
+    i = wp.tid()
+    if ids[perm[i]] < n_fluid:
+        wp.atomic_add(count_out, keys[i], 1)
 
 
 @wp.kernel

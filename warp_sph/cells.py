@@ -96,8 +96,9 @@ class CellList:
         self._values = wp.zeros(2 * n, dtype=int, device=device)
         self._count = wp.zeros(n_cells + 1, dtype=int, device=device)
         self.cell_start = wp.zeros(n_cells + 1, dtype=int, device=device)
-        self._fluid_count = wp.zeros(n_cells + 1, dtype=int, device=device)
-        self.fluid_start = wp.zeros(n_cells + 1, dtype=int, device=device)
+        # The exclusive prefix count of fluid per cell; it reuses the count buffer, free once cell_start is
+        # scanned from it (no memory of its own).
+        self.fluid_start = self._count
         self.perm = self._values[:n]
         self._end_bit = max(1, int(n_cells).bit_length())
 
@@ -109,23 +110,32 @@ class CellList:
         fluid (nothing is skipped).
         """
         self._count.zero_()
-        self._fluid_count.zero_()
-        every = ids is None
         wp.launch(
             kn.bin_particles,
             self.n_active,
-            inputs=[self.grid, positions, self._keys if every else ids, 2**31 - 1 if every else int(n_fluid)],
-            outputs=[self._keys, self._values, self._count, self._fluid_count],
+            inputs=[self.grid, positions],
+            outputs=[self._keys, self._values, self._count],
             device=self.device,
         )
         wp.utils.radix_sort_pairs(self._keys, self._values, self.n_active, end_bit=self._end_bit)
         wp.utils.array_scan(self._count, self.cell_start, inclusive=False)
-        wp.utils.array_scan(self._fluid_count, self.fluid_start, inclusive=False)
+        if ids is None:
+            wp.copy(self.fluid_start, self.cell_start)  # every particle counts as fluid: nothing is skipped
+            return
+        self._count.zero_()
+        wp.launch(
+            kn.count_fluid,
+            self.n_active,
+            inputs=[self._keys, self.perm, ids, int(n_fluid)],
+            outputs=[self._count],
+            device=self.device,
+        )
+        wp.utils.array_scan(self._count, self.fluid_start, inclusive=False)  # in place
 
     @property
     def nbytes(self) -> int:
         """Device memory held [bytes]."""
-        return 4 * (4 * self.n + 4 * (self.n_cells + 1))
+        return 4 * (4 * self.n + 2 * (self.n_cells + 1))
 
 
 def list_neighbours(cells: CellList, x: wp.array, radius: float, width: int = 128):
