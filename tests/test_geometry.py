@@ -225,3 +225,28 @@ def test_mesh_in_2d_is_refused(tmp_path):
     }
     with pytest.raises(SceneError, match=r"fluid_blocks\[0\].type: mesh needs dimensions: 3"):
         load_scene(data, base_dir=tmp_path)
+
+
+@pytest.mark.slow
+def test_spheric2_gauges_from_stl_box_match_the_primitive():
+    """The mesh issue's check at a coarse spacing (dp = 0.04 m): dam_break_3d with its obstacle from the STL
+    gives the gauges of the box primitive through the impact on the box (to t = 0.6 s): each gauge's RMS
+    difference within 1 % of the primitive's peak (measured over 0.8 s: heights identical, P1 0.19 %,
+    P3 0.09 %; the STL's float32 corners are the only difference)."""
+    from warp_sph.probes import Probes
+    from warp_sph.references import scene_file
+    from warp_sph.simulation import Simulation
+
+    series = []
+    for name in ("dam_break_3d", "dam_break_3d_mesh"):
+        sim = Simulation(load_scene(scene_file(name)), device="cpu")
+        probes = Probes(sim)
+        rows = []
+        sim.run(end_time=0.6, fps=20.0, on_sample=lambda s, p=probes, r=rows: r.append(p.sample()), sample_fps=200.0)
+        series.append((probes.names, np.nan_to_num(np.array(rows))))
+    (names, a), (_, b) = series
+    for k, gauge in enumerate(names):
+        peak = np.abs(a[:, k]).max()
+        rms = np.sqrt(np.mean((a[:, k] - b[:, k]) ** 2))
+        print(f"{gauge}: peak {peak:.4g}, rms difference {rms / max(peak, 1e-12):.3%}")
+        assert rms <= 0.01 * peak
