@@ -46,6 +46,7 @@ class WallParticle:
     sum_p: float
     sum_rho_r: wp.vec3
     sum_v: wp.vec3
+    v_wall: wp.vec3
 
 
 @wp.func
@@ -58,6 +59,7 @@ def _walls_begin(i: int, consts: SphConstants, rec: Records, inputs: WallInputs)
     q.sum_p = 0.0
     q.sum_rho_r = wp.vec3(0.0)
     q.sum_v = wp.vec3(0.0)
+    q.v_wall = xyz(rec.v_p[i])
     return q
 
 
@@ -94,8 +96,8 @@ def _walls_finish(
     vw = wp.vec3(0.0)
     if q.sum_w > 0.0:
         pw = wp.max(0.0, (q.sum_p + wp.dot(inputs.body_acceleration, q.sum_rho_r)) / q.sum_w)
-        vw = -q.sum_v / q.sum_w
-    a, b = pack_records(consts, q.x, wp.vec3(0.0), tait_density(consts, pw), False)
+        vw = 2.0 * q.v_wall - q.sum_v / q.sum_w
+    a, b = pack_records(consts, q.x, q.v_wall, tait_density(consts, pw), False)
     rec.x_rho[i] = a
     rec.v_p[i] = b
     outputs.wall_velocity[i] = vw
@@ -105,11 +107,13 @@ def _walls_finish(
 # For boundary particle w with fluid neighbours f (walls at rest, so the wall acceleration is zero):
 #     p_w = max(0, (sum_f p_f W_wf + (g + f) . sum_f rho_f (x_w - x_f) W_wf) / sum_f W_wf)
 #     rho_w = rho0 (p_w / B + 1)^(1/7)             (the Tait equation inverted)
-#     v_w = -sum_f v_f W_wf / sum_f W_wf           (no slip: the velocity mirrors the fluid's at the wall)
+#     v_w = 2 v_wall - sum_f v_f W_wf / sum_f W_wf  (no slip: the velocity mirrors the fluid's about the
+#                                                   wall's own velocity, zero for walls at rest)
 # (g + f: ``inputs.body_acceleration``, gravity and the body force). Boundary particles without fluid
 # neighbours get p_w = 0 and v_w = 0.
 # The clamp p_w >= 0 keeps walls from pulling fluid (as the dynamic boundary's rho >= rho0). Rewrites
-# boundary records' density and pressure in place (their velocity stays zero: walls are at rest) and
+# boundary records' density and pressure in place (their velocity stays the wall's own; a moving wall's
+# acceleration is left out of the hydrostatic term) and
 # writes v_w; it reads fluid records only, so the launch has no race.
 WALLS = NeighbourPass(
     "extrapolate_walls",

@@ -404,4 +404,9 @@ def build(scene: Scene) -> Model:
     model.geometry_log = log
     # Each boundary's particle ids [first, end): boundary particles follow the fluid.
     model.bodies = {name: (len(fluid) + first, len(fluid) + end) for name, first, end in bodies}
+    if any(b.motion is not None for b in scene.boundaries):
+        from warp_sph.motion import swept_bounds
+
+        x_body = {i: model.x[first:end].astype(np.float64) for i, (first, end) in enumerate(model.bodies.values())}
+        model.swept = swept_bounds(scene, x_body, scene.time.end)
     return model

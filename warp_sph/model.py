@@ -43,6 +43,7 @@ class Model:
         c0_reason: How the sound speed was chosen (printed and written to run.json).
         geometry_log: One line per body sampled from a mesh (triangles, particles, seconds), for the run's log.
         bodies: Boundary name -> its particles' id range (first, end), for force probes.
+        swept: (lower, upper) corners (3,) of every place moving walls reach by time.end [m], or None.
     """
 
     x: np.ndarray
@@ -67,6 +68,7 @@ class Model:
     c0_reason: str = ""
     geometry_log: list = None
     bodies: dict = None
+    swept: tuple = None
 
     @property
     def n(self) -> int:

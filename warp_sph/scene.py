@@ -339,6 +339,9 @@ def _check_geometry(scene: Scene, source: str):
                 "auto needs gravity, an initial velocity or solver.expected_max_speed to scale from; "
                 "give a number [m/s]",
             )
+    from warp_sph import motion
+
+    motion.check(scene)
     names = [b.name or f"boundary_{i}" for i, b in enumerate(scene.boundaries)]
     for i in range(len(names)):
         if names[i] in names[:i]:

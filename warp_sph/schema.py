@@ -67,8 +67,41 @@ _MESH = {
     "translate": Key("vector", "translation applied last", default=None, unit="m"),
 }
 
+MOTION = Key(
+    "section",
+    "prescribed rigid motion of the wall (its particles move with it; their velocity enters continuity, "
+    "momentum, viscosity and the time step)",
+    default=None,
+    keys={
+        "type": Key(
+            "choice",
+            "translate (constant velocity), sinusoid (displacement amplitude (sin(2 pi t' / period + phase) - "
+            "sin(phase)) along axis, t' = t - start), "
+            "rotate (constant angular velocity about centre) or table (displacement from a CSV file)",
+            choices=("translate", "sinusoid", "rotate", "table"),
+        ),
+        "velocity": Key("vector", "translate: the wall's velocity", default=None, unit="m/s"),
+        "axis": Key("vector", "sinusoid: direction of motion; rotate (3D): rotation axis", default=None),
+        "amplitude": Key("float", "sinusoid: amplitude (half the stroke)", default=0.0, unit="m", low=0.0),
+        "period": Key("float", "sinusoid: period", default=1.0, unit="s", low=0.0, low_open=True),
+        "phase": Key("float", "sinusoid: phase at t = start", default=0.0, unit="deg"),
+        "centre": Key("vector", "rotate: centre of rotation", default=None, unit="m"),
+        "angular_velocity": Key(
+            "float", "rotate: angular velocity (right-handed about axis; z in 2D)", default=0.0, unit="deg/s"
+        ),
+        "file": Key(
+            "str",
+            "table: CSV of time [s] and displacement [m] per axis (header line optional), interpolated linearly "
+            "and held after its last row; relative to the scene file",
+            default="",
+        ),
+        "start": Key("float", "time the motion begins (the wall rests before)", default=0.0, unit="s", low=0.0),
+    },
+)
+
 _BOUNDARY_COMMON = {
     "name": Key("str", "the body's name, for force probes (default: boundary_K, K its index)", default=""),
+    "motion": MOTION,
     "min": Key("vector", "lower corner of the inside (tank) or of the solid (box)", unit="m"),
     "max": Key("vector", "upper corner of the inside (tank) or of the solid (box)", unit="m"),
     "layers": Key(
@@ -253,7 +286,12 @@ SCENE = Key(
                     "open_top": Key("bool", "leave out the wall above the fluid (against gravity)", default=False),
                 },
                 "box": dict(_BOUNDARY_COMMON),
-                "mesh": {**_MESH, "layers": _BOUNDARY_COMMON["layers"], "name": _BOUNDARY_COMMON["name"]},
+                "mesh": {
+                    **_MESH,
+                    "layers": _BOUNDARY_COMMON["layers"],
+                    "name": _BOUNDARY_COMMON["name"],
+                    "motion": MOTION,
+                },
             },
         ),
         "time": Key(

@@ -76,6 +76,12 @@ class Simulation:
         # One state, advanced in place: the scheme's sorted scratch holds the previous values.
         self.state = self.scheme.new_state()
         self.state.upload(self.model.x, self.model.v, self.model.rho)
+        self.motion = None
+        if any(b.motion is not None for b in self.scene.boundaries):
+            from warp_sph.motion import Motion
+
+            self.motion = Motion(self.scene, self.model, self.scheme.consts, self.device)
+            self.motion.apply(self.state, 0.0, self.scheme.n_active)
         self.time = 0.0
         self.steps = 0
         self.scheme.prepare(self.state)
@@ -126,6 +132,8 @@ class Simulation:
             self._fail_dt(dt)
         self.scheme.step(self.state, self.state, dt)
         self.time += dt
+        if self.motion is not None:
+            self.motion.apply(self.state, self.time, self.scheme.n_active)
         self.steps += 1
         self.dt = self.scheme.stable_dt()
         if self.steps % CHECK_INTERVAL == 0 or not math.isfinite(self.dt):

@@ -1,0 +1,173 @@
+"""Walls that move: their particles follow the prescribed motion exactly, the wall's velocity enters the
+physics (start-up Couette flow against its series solution), and bad motions are refused."""
+
+import copy
+import math
+
+import numpy as np
+import pytest
+
+from warp_sph.scene import SceneError, load_scene
+from warp_sph.simulation import Simulation
+
+H, U, NU = 1.0e-3, 2.5e-5, 1.0e-6
+
+COUETTE = {
+    "dimensions": 2,
+    "particle_spacing": H / 20,
+    "periodic": ["x"],
+    "domain": {"min": [0.0, 0.0], "max": [5.0e-4, H]},
+    "material": {"density": 1000.0, "viscosity": NU},
+    "solver": {
+        "kernel": "wendland_c2",
+        "smoothing_ratio": 2.0,
+        "viscosity_model": "laminar",
+        "sound_speed": 10 * U,
+        "density_diffusion": 0.1,
+        "boundary_model": "adami",
+    },
+    "fluid_blocks": [{"min": [0.0, 0.0], "max": [5.0e-4, H]}],
+    "boundaries": [
+        {"type": "box", "name": "bottom", "min": [0.0, -2.0e-4], "max": [5.0e-4, 0.0]},
+        {
+            "type": "box",
+            "name": "lid",
+            "min": [0.0, H],
+            "max": [5.0e-4, H + 2.0e-4],
+            "motion": {"type": "translate", "velocity": [U, 0.0]},
+        },
+    ],
+    "time": {"end": 1.0},
+    "output": {"formats": []},
+}
+
+
+def couette(y, t, terms=200):
+    """Start-up Couette flow, the lid at y = H moving at U from t = 0: u = U y / H
+    - (2 U / pi) sum_n (-1)^(n+1) / n sin(n pi y / H) exp(-n^2 pi^2 nu t / H^2)."""
+    n = np.arange(1, terms + 1)[:, None]
+    series = (-1.0) ** (n + 1) / n * np.sin(n * np.pi * y[None, :] / H) * np.exp(-(n**2) * np.pi**2 * NU * t / H**2)
+    return U * y / H - 2.0 * U / np.pi * series.sum(axis=0)
+
+
+def test_couette_startup_follows_its_series(device):
+    """A lid moving at U over a still layer: the velocity profile follows the series solution (the wall's
+    velocity reaches the fluid through the no-slip Adami walls and the laminar term). L2 error / U at
+    t = 0.1, 0.2 and 1 s within 0.4 %, 0.3 % and 0.1 % (measured 0.17, 0.12 and 0.05 % at H/20)."""
+    sim = Simulation(load_scene(copy.deepcopy(COUETTE)), device=device)
+    errors = []
+    for t in (0.1, 0.2, 1.0):
+        sim.advance_to(t)
+        f = sim.fluid()
+        y, vx = f["position"][:, 1].astype(float), f["velocity"][:, 0].astype(float)
+        errors.append(float(np.sqrt(np.mean((vx - couette(y, t)) ** 2)) / U))
+    print("Couette L2 error / U:", errors)
+    assert errors[0] < 0.004 and errors[1] < 0.003 and errors[2] < 0.001
+    lid = sim.boundary()
+    top = lid["position"][:, 1] > H
+    assert np.allclose(lid["velocity"][top, 0], U) and np.allclose(lid["velocity"][~top], 0.0)
+
+
+def _tank_with(motion):
+    return {
+        "dimensions": 2,
+        "particle_spacing": 0.02,
+        "domain": {"min": [0.0, 0.0], "max": [1.0, 0.6]},
+        "gravity": [0.0, -9.81],
+        "fluid_blocks": [{"min": [0.0, 0.0], "max": [0.3, 0.2]}],
+        "boundaries": [
+            {"type": "tank", "min": [0.0, 0.0], "max": [1.0, 0.6], "open_top": True},
+            {"type": "box", "name": "paddle", "min": [0.6, 0.1], "max": [0.66, 0.3], "motion": motion},
+        ],
+        "time": {"end": 0.2},
+        "output": {"formats": []},
+    }
+
+
+def _paddle(sim):
+    """The paddle's positions and velocities (n, 2), in its original particle order."""
+    ids = sim.state.ids.numpy()[: sim.scheme.n_active]
+    first, end = sim.model.bodies["paddle"]
+    order = np.argsort(ids)
+    sel = order[first:end]
+    return sim.state.x.numpy()[sel, :2].astype(float), sim.state.v.numpy()[sel, :2].astype(float)
+
+
+def test_sinusoid_and_rotation_are_exact(tmp_path):
+    """The paddle's particles are where the motion puts them, to fp32 round-off: a sinusoid of amplitude A,
+    period T and phase 30 degrees along x, x = x0 + A (sin(2 pi t / T + phi) - sin phi), v its derivative;
+    a rotation at 90 deg/s about a centre, after 0.1 s every particle turned by 9 degrees, v = omega x r."""
+    amp, period, phase = 0.02, 0.5, 30.0
+    sim = Simulation(
+        load_scene(
+            _tank_with({"type": "sinusoid", "axis": [1.0, 0.0], "amplitude": amp, "period": period, "phase": phase})
+        ),
+        device="cpu",
+    )
+    x0 = _paddle(sim)[0]
+    sim.advance_to(0.1)
+    x, v = _paddle(sim)
+    w, ph = 2 * math.pi / period, math.radians(phase)
+    assert np.allclose(x[:, 0] - x0[:, 0], amp * (math.sin(w * 0.1 + ph) - math.sin(ph)), atol=1e-6)
+    assert np.allclose(x[:, 1], x0[:, 1], atol=1e-7)
+    assert np.allclose(v[:, 0], amp * w * math.cos(w * 0.1 + ph), atol=1e-6) and np.allclose(v[:, 1], 0.0)
+    centre = np.array([0.63, 0.2])
+    sim = Simulation(
+        load_scene(_tank_with({"type": "rotate", "centre": centre.tolist(), "angular_velocity": 90.0})), device="cpu"
+    )
+    x0 = _paddle(sim)[0]
+    sim.advance_to(0.1)
+    x, v = _paddle(sim)
+    a = math.radians(9.0)
+    rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    assert np.allclose(x, centre + (x0 - centre) @ rot.T, atol=1e-6)
+    r = x - centre
+    assert np.allclose(v, math.radians(90.0) * np.stack([-r[:, 1], r[:, 0]], axis=1), atol=1e-6)
+
+
+def test_table_motion_interpolates(tmp_path):
+    """A displacement table: linear between rows, the slope as velocity, held after the last row."""
+    (tmp_path / "stroke.csv").write_text("time,dx,dy\n0.0,0.0,0.0\n0.1,0.01,0.0\n0.2,0.01,0.005\n")
+    data = _tank_with({"type": "table", "file": "stroke.csv"})
+    sim = Simulation(load_scene(data, base_dir=tmp_path), device="cpu")
+    x0 = _paddle(sim)[0]
+    sim.advance_to(0.05)
+    x, v = _paddle(sim)
+    assert np.allclose(x - x0, [0.005, 0.0], atol=1e-6) and np.allclose(v, [0.1, 0.0], atol=1e-5)
+    sim.advance_to(0.15)
+    x, v = _paddle(sim)
+    assert np.allclose(x - x0, [0.01, 0.0025], atol=1e-6) and np.allclose(v, [0.0, 0.05], atol=1e-5)
+
+
+BAD = [
+    ({"type": "translate"}, "boundaries[1].motion.velocity", "non-zero velocity"),
+    ({"type": "sinusoid", "axis": [1.0, 0.0]}, "boundaries[1].motion.axis", "amplitude > 0"),
+    ({"type": "rotate"}, "boundaries[1].motion.angular_velocity", "non-zero angular velocity"),
+    ({"type": "table", "file": "none.csv"}, "boundaries[1].motion.file", "no such file"),
+    ({"type": "spin"}, "boundaries[1].motion.type", "must be one of translate"),
+]
+
+
+@pytest.mark.parametrize("motion,key_path,words", BAD, ids=[b[2] for b in BAD])
+def test_bad_motion_is_refused(tmp_path, motion, key_path, words):
+    with pytest.raises(SceneError) as err:
+        load_scene(_tank_with(motion), base_dir=tmp_path)
+    assert f"{key_path}: " in str(err.value) and words in str(err.value), str(err.value)
+
+
+def test_resume_continues_the_motion(tmp_path):
+    """A run resumed from a checkpoint moves its walls as the uninterrupted run does (the motion is a function
+    of the simulated time, which the checkpoint carries): bit for bit after 0.05 s more."""
+    from warp_sph import checkpoint
+
+    data = _tank_with({"type": "sinusoid", "axis": [1.0, 0.0], "amplitude": 0.02, "period": 0.3})
+    a = Simulation(load_scene(data, base_dir=tmp_path), device="cpu")
+    a.advance_to(0.05)
+    path = checkpoint.save(a, tmp_path, 1)
+    b = Simulation.from_checkpoint(path, device="cpu")
+    a.advance_to(0.1)
+    b.advance_to(0.1)
+    xa, va = _paddle(a)
+    xb, vb = _paddle(b)
+    assert np.array_equal(xa, xb) and np.array_equal(va, vb)
+    assert np.array_equal(a.fluid()["position"], b.fluid()["position"])
