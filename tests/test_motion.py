@@ -171,3 +171,39 @@ def test_resume_continues_the_motion(tmp_path):
     xb, vb = _paddle(b)
     assert np.array_equal(xa, xb) and np.array_equal(va, vb)
     assert np.array_equal(a.fluid()["position"], b.fluid()["position"])
+
+
+def test_mixer_paddle_turns_and_the_water_resists():
+    """The shipped mixer (a paddle from a mesh, rotating) at a coarse spacing (dp = 0.02 m): the paddle displaces
+    the water it overlaps (no fluid particle inside it), its particles turn by omega t about the axis, and past
+    the start-up transient (t in [0.1, 0.2] s) the water's moment on it about the axis opposes the rotation
+    (measured -1.6 to -0.37 N m at the six samples) while the side forces cancel by symmetry (below 0.005 N)
+    and the vertical one is about its buoyancy (20-44 N measured, acoustic noise included; rho g V = 22 N for
+    the mesh's volume, and the coarse particles' extent adds to it)."""
+    from warp_sph import geometry
+    from warp_sph.probes import Probes
+    from warp_sph.references import scene_file
+
+    scene = load_scene(scene_file("mixer_3d"))
+    scene.particle_spacing = 0.02
+    sim = Simulation(scene, device="cpu")
+    mesh = geometry.load(scene.boundaries[1], "boundaries[1]", scene.base_dir, scene.source)
+    assert not np.any(geometry.inside(mesh, sim.model.x[: sim.n_fluid].astype(np.float64)))
+    first, end = sim.model.bodies["paddle"]
+    x0 = sim.model.x[first:end, :2].astype(float) - 0.25
+    sim.advance_to(0.05)
+    order = np.argsort(sim.state.ids.numpy())[first:end]
+    x = sim.state.x.numpy()[order, :2].astype(float) - 0.25
+    a = math.radians(180.0 * 0.05)
+    rot = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
+    assert np.allclose(x, x0 @ rot.T, atol=1e-6)
+    probes = Probes(sim)
+    samples = []
+    for k in range(5, 11):
+        sim.advance_to(0.02 * k)
+        samples.append(dict(zip(probes.names, probes.sample(), strict=True)))
+    moments = [s["paddle_Mz"] for s in samples]
+    print("paddle moment about its axis", moments)
+    assert max(moments) < 0.0
+    assert all(abs(s["paddle_Fx"]) < 0.05 and abs(s["paddle_Fy"]) < 0.05 for s in samples)
+    assert all(15.0 < s["paddle_Fz"] < 50.0 for s in samples)

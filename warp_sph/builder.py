@@ -333,6 +333,21 @@ def build(scene: Scene) -> Model:
 
     bodies = []
     bnd = _boundary_particles(scene, dp, layers_auto, log, bodies)
+    # A mesh solid displaces the fluid it overlaps (a paddle in a tank, a hull in a flume): fluid inside it,
+    # or nearer than one spacing to its wall particles, is left out. Boxes and tanks do not: fluid in them
+    # is a mistake in the scene, refused below.
+    keep = np.ones(len(fluid), dtype=bool)
+    for bi, ((_name, first, end), b) in enumerate(zip(bodies, scene.boundaries, strict=True)):
+        if b.type != "mesh" or end == first:
+            continue
+        from warp_sph import geometry
+
+        mesh = geometry.load(b, f"boundaries[{bi}]", scene.base_dir, scene.source)
+        out = geometry.inside(mesh, fluid) | near(fluid, bnd[first:end], dp * (1.0 - 1e-6))
+        if np.any(out & keep):
+            log.append(f"{mesh.label} displaces {int(np.count_nonzero(out & keep))} fluid particles")
+        keep &= ~out
+    fluid, vel, top, block_id, p_field = fluid[keep], vel[keep], top[keep], block_id[keep], p_field[keep]
     clash = near(fluid, bnd, 0.5 * dp)
     if np.any(clash):
         k = int(np.argmax(clash))

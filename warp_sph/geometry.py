@@ -219,6 +219,25 @@ def sample(mesh: Mesh, dp: float, shell: float = None, clip=None, device=None):
     return candidates[near[inside == 1]], time.perf_counter() - start
 
 
+def inside(mesh: Mesh, points: np.ndarray, device=None) -> np.ndarray:
+    """Mask of ``points`` (n, 3) inside ``mesh`` by its winding number (points outside its bounds: False)."""
+    import warp as wp
+
+    lower, upper = mesh.bounds
+    mask = np.zeros(len(points), dtype=bool)
+    cand = np.flatnonzero(np.all((points >= lower) & (points <= upper), axis=1))
+    if len(cand) == 0:
+        return mask
+    device = wp.get_device(device)
+    wmesh = wp.Mesh(
+        points=wp.array(mesh.points.astype(np.float32), dtype=wp.vec3, device=device),
+        indices=wp.array(mesh.triangles.astype(np.int32).ravel(), dtype=int, device=device),
+        support_winding_number=True,
+    )
+    mask[cand] = _winding_inside(wmesh, points[cand], float(np.linalg.norm(upper - lower)), device) == 1
+    return mask
+
+
 def _winding_inside(wmesh, points, reach, device):
     """1 where a point (n, 3) is inside ``wmesh`` (built with winding-number support) by its winding number."""
     import warp as wp

@@ -119,7 +119,12 @@ class Probes:
         first, end = sim.model.bodies[p.body]
         n_f = sim.n_fluid
         f = self._wall_forces[1][first - n_f : end - n_f]
-        x = sim.model.x[first:end].astype(np.float64)  # walls do not move
+        # Where the body's particles are now (moving walls): their rows in the state, found by id.
+        n = sim.scheme.n_active
+        ids = sim.state.ids.numpy()[:n]
+        order = np.argsort(ids)
+        rows = order[np.searchsorted(ids[order], np.arange(first, end))]
+        x = sim.state.x.numpy()[rows].astype(np.float64)
         about = np.zeros(3)
         about[: sim.model.dimensions] = p.about
         total = f.sum(axis=0)
