@@ -207,3 +207,42 @@ def test_mixer_paddle_turns_and_the_water_resists():
     assert max(moments) < 0.0
     assert all(abs(s["paddle_Fx"]) < 0.05 and abs(s["paddle_Fy"]) < 0.05 for s in samples)
     assert all(15.0 < s["paddle_Fz"] < 50.0 for s in samples)
+
+
+def test_damping_zone_relaxes_velocity_at_its_rate(device):
+    """A periodic layer sliding along x through a damping zone whose ramp runs along y: no pressure or viscous
+    force acts along x (uniform lattice, no viscosity), so each particle's v_x decays as exp(-strength f t),
+    f = (y - y_min) / (y_max - y_min): within 1.5e-4 of v0 after 0.2 s (measured 7.2e-5)."""
+    v0, rate = 0.1, 5.0
+    data = {
+        "dimensions": 2,
+        "particle_spacing": 0.02,
+        "periodic": ["x", "y"],
+        "domain": {"min": [0.0, 0.0], "max": [0.4, 0.4]},
+        "material": {"viscosity": 0.0},
+        "solver": {"sound_speed": 10.0, "artificial_viscosity": 0.0, "density_diffusion": 0.0},
+        "fluid_blocks": [{"min": [0.0, 0.0], "max": [0.4, 0.4], "velocity": [v0, 0.0]}],
+        "damping": [{"min": [0.0, 0.1], "max": [0.4, 0.3], "axis": "y", "strength": rate}],
+        "time": {"end": 0.2},
+        "output": {"formats": []},
+    }
+    sim = Simulation(load_scene(data), device=device)
+    sim.advance_to(0.2)
+    f = sim.fluid()
+    y, vx = f["position"][:, 1].astype(float), f["velocity"][:, 0].astype(float)
+    frac = np.clip((y - 0.1) / 0.2, 0.0, 1.0)
+    inside = (y > 0.1) & (y < 0.3)
+    expect = np.where(inside, v0 * np.exp(-rate * frac * 0.2), v0)
+    err = np.abs(vx - expect).max() / v0
+    print("damping: max relative error", err)
+    assert err < 1.5e-4
+
+
+def test_damping_zone_in_a_missing_axis_is_refused():
+    data = _tank_with({"type": "translate", "velocity": [0.1, 0.0]})
+    data["damping"] = [{"min": [0.5, 0.0], "max": [1.0, 0.6], "axis": "z"}]
+    with pytest.raises(SceneError, match=r"damping\[0\].axis: axis 'z' does not exist in 2D"):
+        load_scene(data)
+    data["damping"] = [{"min": [1.0, 0.0], "max": [0.5, 0.6], "axis": "x"}]
+    with pytest.raises(SceneError, match=r"damping\[0\].max: must be greater than damping\[0\].min"):
+        load_scene(data)

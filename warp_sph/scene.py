@@ -339,6 +339,10 @@ def _check_geometry(scene: Scene, source: str):
                 "auto needs gravity, an initial velocity or solver.expected_max_speed to scale from; "
                 "give a number [m/s]",
             )
+    for i, z in enumerate(scene.damping):
+        ordered(z.min, z.max, f"damping[{i}]")
+        if "xyz".index(z.axis) >= d:
+            fail(f"damping[{i}].axis", f"axis {z.axis!r} does not exist in {d}D")
     from warp_sph import motion
 
     motion.check(scene)

@@ -309,6 +309,22 @@ SCENE = Key(
                 ),
             },
         ),
+        "damping": Key(
+            "blocks",
+            "zones where the fluid's velocity is relaxed towards zero, as DualSPHysics' damping zones absorb waves "
+            "at a flume's end: v <- v exp(-strength f dt), f rising linearly from 0 to 1 across the zone along "
+            "axis, towards `towards`",
+            default=[],
+            keys={
+                "min": Key("vector", "lower corner of the zone", unit="m"),
+                "max": Key("vector", "upper corner of the zone", unit="m"),
+                "axis": Key("choice", "direction of the ramp", choices=("x", "y", "z")),
+                "towards": Key("choice", "where the damping is strongest", default="max", choices=("max", "min")),
+                "strength": Key(
+                    "float", "relaxation rate where f = 1", default=10.0, unit="1/s", low=0.0, low_open=True
+                ),
+            },
+        ),
         "stop": Key(
             "section",
             "when a run stops early",

@@ -134,11 +134,42 @@ class Simulation:
         self.time += dt
         if self.motion is not None:
             self.motion.apply(self.state, self.time, self.scheme.n_active)
+        if self.scene.damping:
+            self._damp(dt)
         self.steps += 1
         self.dt = self.scheme.stable_dt()
         if self.steps % CHECK_INTERVAL == 0 or not math.isfinite(self.dt):
             self.check()
         return dt
+
+    def _damp(self, dt: float):
+        """Relaxes the fluid's velocity in the scene's damping zones by exp(-strength f dt) (and the Verlet
+        history with it, or the next step would restore it)."""
+        from warp_sph.kernels import damping as kd
+
+        d = self.model.dimensions
+        for z in self.scene.damping:
+            lo, hi = np.full(3, -1e30), np.full(3, 1e30)
+            lo[:d], hi[:d] = z.min, z.max
+            for v in (self.state.v, self.state.v_prev):
+                if v is None:
+                    continue
+                wp.launch(
+                    kd.damp_velocity,
+                    self.scheme.n_active,
+                    inputs=[
+                        self.scheme.consts,
+                        self.state.x,
+                        self.state.ids,
+                        wp.vec3(*lo.tolist()),
+                        wp.vec3(*hi.tolist()),
+                        "xyz".index(z.axis),
+                        1 if z.towards == "max" else 0,
+                        float(z.strength * dt),
+                    ],
+                    outputs=[v],
+                    device=self.device,
+                )
 
     def advance_to(self, t: float):
         """Steps until the simulated time reaches ``t`` [s] exactly (the last step is shortened)."""
