@@ -1,7 +1,9 @@
 """The validate command: runs a case, prints each metric against its target, writes CSV and PNG."""
 
 import csv
+import math
 
+import numpy as np
 import pytest
 
 from warp_sph.validate import main
@@ -82,3 +84,24 @@ def test_installed_package_validates_from_any_directory(tmp_path):
         ).stdout
     )
     assert (work / "validation" / "dam_break_2d" / "dam_break_2d_4.csv").exists()
+
+
+def test_wave_metrics_read_height_and_wavelength_of_a_known_wave():
+    """The wave maker's analysis on an exact progressive wave eta = H/2 sin(k x - omega t) at three probes,
+    arriving as the theory's group velocity says: it reads back the theory's height and wavelength (to the
+    sampling: 1e-3) and flags a wave 10 % too high."""
+    from warp_sph.validate import wave_metrics, wave_theory
+
+    depth, period, stroke = 0.3, 1.0, 0.0231
+    k, length, height, group = wave_theory(depth, period, stroke)
+    assert k * math.tanh(k * depth) * 9.81 == pytest.approx((2 * math.pi / period) ** 2, rel=1e-12)
+    t = np.arange(0.0, 10.0, 0.01)
+    positions = {"a": 2.0 * length, "b": 2.5 * length, "c": 3.0 * length}
+    for scale, ok in ((1.0, True), (1.1, False)):
+        series = {
+            n: depth + scale * height / 2 * np.sin(k * x - 2 * math.pi * t / period) for n, x in positions.items()
+        }
+        _rows, metrics = wave_metrics(t, series, positions, depth, period, stroke, 10.0)
+        heights = [m[1] for m in metrics[:3]]
+        assert all((h < 1e-3) == ok for h in heights), metrics
+        assert metrics[3][1] < 1e-3, metrics

@@ -17,6 +17,11 @@ Cases and targets (the validation issue's):
                     subsampled record); P1's pressure rise within 0.02 s of the experiment's 0.396 s; peaks
                     and plateaus of P1 and P3 reported; no escaped particle; resolution = 1 / dp in 1/m
                     (default 25, dp = 0.04 m).
+    wavemaker_2d    piston wave maker in depth d = 0.3 m, period T = 1 s, stroke S: wave height between 2 and
+                    3 wavelengths from the piston within 5 % of first-order wave-maker theory, H / S =
+                    2 (cosh 2kd - 1) / (sinh 2kd + 2kd) with omega^2 = g k tanh kd, and the wavelength within
+                    3 % of 2 pi / k; resolution = H / dp, particles per wave height (default 10, the issue's
+                    least; the shipped scene's dp = 0.01 m is 3).
 Metrics without a target are printed for information. ``--convergence`` runs the case at half, one and
 two times the resolution and tabulates every metric (``CASE_convergence.csv``).
 Exit status 0 when every metric meets its target, 1 otherwise, 2 for bad arguments.
@@ -279,12 +284,105 @@ def spheric2_metrics(probes_csv, dp):
     return rows, metrics, plots
 
 
+def wave_theory(depth: float, period: float, stroke: float):
+    """First-order piston wave-maker theory (Dean & Dalrymple 1991): wavenumber k [1/m] from
+    omega^2 = g k tanh(k d), wavelength 2 pi / k [m], and wave height H = S 2 (cosh 2kd - 1) / (sinh 2kd + 2kd)
+    [m]; with the group velocity [m/s] the waves' front travels at."""
+    w = 2.0 * math.pi / period
+    k = w * w / G
+    for _ in range(200):  # fixed point of k = omega^2 / (g tanh kd): converges for every depth
+        k = w * w / (G * math.tanh(k * depth))
+    kd = k * depth
+    height = stroke * 2.0 * (math.cosh(2 * kd) - 1.0) / (math.sinh(2 * kd) + 2 * kd)
+    group = 0.5 * (1.0 + 2 * kd / math.sinh(2 * kd)) * w / k
+    return k, 2.0 * math.pi / k, height, group
+
+
+def wave_metrics(t, series: dict, positions: dict, depth, period, stroke, end):
+    """Wave height and wavelength from height-probe time series: each probe's height is the mean crest-to-trough
+    range per period over the window from its position's arrival time (x / c_g + 2 T) to ``end``; the
+    wavelength is 2 pi / k from the phase difference of the first two probes' first harmonics, k dx.
+
+    Returns:
+        ``(rows, metrics)`` in the validate cases' form.
+    """
+    k, length, height, group = wave_theory(depth, period, stroke)
+    rows, metrics, windows = [], [], {}
+    for name, x in positions.items():
+        start = x / group + 2.0 * period
+        sel = (t >= start) & (t <= end)
+        windows[name] = sel
+        y = series[name]
+        ranges = []
+        t0 = start
+        while t0 + period <= end + 1e-9:
+            w = (t >= t0) & (t < t0 + period)
+            if np.count_nonzero(w) > 3:
+                ranges.append(float(y[w].max() - y[w].min()))
+            t0 += period
+        measured = float(np.mean(ranges)) if ranges else math.nan
+        rows += [(f"{name} [m]", float(tt), "", float(yy)) for tt, yy in zip(t[sel], y[sel], strict=True)]
+        metrics.append(
+            (
+                f"{name}: |wave height / theory - 1| (measured {measured:.4g} m over {len(ranges)} periods; "
+                f"theory {height:.4g} m)",
+                abs(measured / height - 1.0) if ranges else math.nan,
+                0.05,
+            )
+        )
+    names = list(positions)
+    a, b = names[0], names[1]
+    # Phase of each probe's first harmonic, fitted over its own window: eta = alpha cos(omega t) +
+    # beta sin(omega t) + c, so that k x = atan2(alpha, -beta) for a wave eta ~ sin(k x - omega t).
+    omega = 2.0 * math.pi / period
+    phase = {}
+    for name in (a, b):
+        sel = windows[name]
+        tt = t[sel]
+        basis = np.stack([np.cos(omega * tt), np.sin(omega * tt), np.ones_like(tt)], axis=1)
+        (alpha, beta, _c), *_ = np.linalg.lstsq(basis, series[name][sel], rcond=None)
+        phase[name] = math.atan2(alpha, -beta)
+    distance = positions[b] - positions[a]
+    # k distance = the phase difference + 2 pi n: the n nearest the theory's k (unambiguous within 100 %).
+    dphi = phase[b] - phase[a]
+    n = round((k * distance - dphi) / (2.0 * math.pi))
+    measured_k = (dphi + 2.0 * math.pi * n) / distance
+    measured_length = 2.0 * math.pi / measured_k if measured_k > 0 else math.nan
+    metrics.append(
+        (
+            f"|wavelength / theory - 1| (measured {measured_length:.4g} m from {a} to {b}; theory {length:.4g} m)",
+            abs(measured_length / length - 1.0),
+            0.03,
+        )
+    )
+    return rows, metrics
+
+
+def wavemaker_2d(resolution, device, out):
+    from warp_sph.simulation import Simulation
+
+    scene = _scene("wavemaker_2d")
+    piston = next(b for b in scene.boundaries if b.motion is not None)
+    depth, period = scene.fluid_blocks[0].max[1], piston.motion.period
+    stroke = 2.0 * piston.motion.amplitude
+    _k, _length, height, _group = wave_theory(depth, period, stroke)
+    scene.particle_spacing = height / resolution
+    sim = Simulation(scene, device=device)
+    positions = {p.name: p.position[0] for p in scene.probes if p.type == "height"}
+    times = np.arange(0.0, scene.time.end + 1e-9, 0.01)
+    reached, series = _probe_series(sim, times)
+    rows, metrics = wave_metrics(reached, series, positions, depth, period, stroke, scene.time.end)
+    plots = [("t [s]", "height [m]", reached, None, np.stack([series[n] for n in positions], axis=1))]
+    return sim, rows, metrics, plots
+
+
 CASES = {
     "dam_break_2d": (dam_break_2d, 40),
     "hydrostatic_2d": (hydrostatic_2d, 40),
     "poiseuille_2d": (poiseuille_2d, 20),
     "taylor_green_2d": (taylor_green_2d, 50),
     "spheric2_3d": (spheric2_3d, 25),
+    "wavemaker_2d": (wavemaker_2d, 10),
 }
 
 
