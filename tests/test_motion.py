@@ -246,3 +246,26 @@ def test_damping_zone_in_a_missing_axis_is_refused():
     data["damping"] = [{"min": [1.0, 0.0], "max": [0.5, 0.6], "axis": "x"}]
     with pytest.raises(SceneError, match=r"damping\[0\].max: must be greater than damping\[0\].min"):
         load_scene(data)
+
+
+def test_moving_walls_are_written_with_every_frame(tmp_path):
+    """VTK output of a scene with a moving wall: a second series NAME_walls.pvd, frame for frame, whose points
+    are the walls where they were at each frame's time."""
+    import xml.etree.ElementTree as ET
+
+    import pyvista as pv
+
+    from tests.test_cli_api import _write
+    from warp_sph.cli import main
+
+    data = _tank_with({"type": "translate", "velocity": [0.1, 0.0]})
+    data["name"] = "walls_out"
+    data["output"] = {"fps": 20, "formats": ["vtk"]}
+    data["time"] = {"end": 0.1}
+    scene = _write(tmp_path, data)
+    assert main([str(scene), "--device", "cpu", "--quiet", "--out", str(tmp_path / "out")]) == 0
+    files = [ds.get("file") for ds in ET.parse(tmp_path / "out" / "walls_out_walls.pvd").getroot().iter("DataSet")]
+    assert len(files) == 3
+    first, last = (pv.read(tmp_path / "out" / f).points for f in (files[0], files[-1]))
+    shift = last[:, 0] - first[:, 0]
+    assert np.isclose(shift.max(), 0.01, atol=1e-6) and np.isclose(shift.min(), 0.0, atol=1e-7)  # paddle; tank

@@ -228,7 +228,10 @@ def run(scene, args) -> int:
         probes = ProbeWriter(sim, out_dir, resume=bool(args.resume))
 
     def on_frame(s, k):
-        writer.write_frame(s.time, s.fluid())
+        fields = s.fluid()
+        if s.motion is not None:  # moving walls: their particles go into every frame too
+            fields["boundary"] = s.boundary()
+        writer.write_frame(s.time, fields)
         if every and k > 0 and k % every == 0:
             writer.save()
             checkpoint.save(s, out_dir, k)

@@ -43,7 +43,8 @@ class Exporter(abc.ABC):
 
     Frames are numbered from ``info.first_frame`` in the order they are written. Fields are NumPy arrays
     named ``position`` (n, d) [m], ``velocity`` (n, d) [m/s], ``density`` (n,) [kg/m^3] and ``pressure``
-    (n,) [Pa]; an exporter writes those it knows and may ignore the others.
+    (n,) [Pa]; an exporter writes those it knows and may ignore the others. When walls move, ``boundary`` holds
+    the boundary particles' fields (a dict with the same names).
 
     Args:
         directory: Output directory (it exists).

@@ -145,17 +145,24 @@ class VtkSeries:
 
 class VtkExporter(Exporter):
     """``output.formats: [vtk]``: a ``.pvd`` series of ``.vtp`` frames plus ``NAME_boundary.vtp``; every field
-    but ``position`` becomes a point array."""
+    but ``position`` becomes a point array. When walls move, frames carry a ``boundary`` field (the boundary
+    particles' fields) and it goes to a second series, ``NAME_walls.pvd``, frame for frame."""
 
     def __init__(self, directory, info: RunInfo):
         super().__init__(directory, info)
         self.series = VtkSeries(self.directory, info.name)
         b = info.boundary
         self.series.write_boundary(b["position"], {k: v for k, v in b.items() if k != "position"})
+        self.walls = VtkSeries(self.directory, f"{info.name}_walls")
         if info.resume:
             self.series.resume(info.first_frame - 1)
+            self.walls.resume(info.first_frame - 1)
 
     def write_frame(self, time: float, fields: dict):
-        data = {k: v for k, v in fields.items() if k != "position"}
+        data = {k: v for k, v in fields.items() if k not in ("position", "boundary")}
+        walls = fields.get("boundary")
+        if walls is not None:
+            extra = {k: v for k, v in walls.items() if k != "position"}
+            self.walls.write_frame(self.frame, time, walls["position"], extra)
         self.series.write_frame(self.frame, time, fields["position"], data)
         self.frame += 1
