@@ -4,11 +4,12 @@ Particles carry their original index in ``ids``: ids [0, n_fluid) are fluid, [n_
 The passes over neighbours are :class:`~warp_sph.kernels.neighbours.NeighbourPass` es run by the one
 neighbour loop of :mod:`warp_sph.kernels.neighbours`; the scheme switches (density diffusion, viscosity,
 wall model) are compile-time options of :func:`rates_pass`, so the pair loop carries no branch on them.
-Boundary particles do not move. With WALL_DYNAMIC they are dynamic boundary particles (Crespo et al. 2007,
+Boundary particles move only as their wall's prescribed motion moves them (``warp_sph.motion``); their records
+hold the wall's velocity. With WALL_DYNAMIC they are dynamic boundary particles (Crespo et al. 2007,
 as in DualSPHysics): their density evolves by the continuity equation from fluid neighbours and they exert
 pressure through the Tait equation. With WALL_ADAMI ``kernels.corrections.WALLS`` sets their pressure and a
 fictitious no-slip velocity (a separate array) from the fluid before every rates pass (Adami et al. 2012).
-Either way the continuity equation and artificial viscosity see walls at rest; only laminar viscosity sees
+Either way the continuity equation and artificial viscosity see the wall's own velocity; only laminar viscosity sees
 the fictitious velocity.
 
 Equations (r_ij = x_i - x_j, v_ij = v_i - v_j, grad_i W_ij = r_ij / r W'(r), V_j = m_j / rho_j):
@@ -92,6 +93,20 @@ class RatesParticle:
     mu_max: float
 
 
+@wp.func
+def monaghan_pi(consts: SphConstants, c_i: float, rho_i: float, rho_j: float, mu: float):
+    """-Pi_ij of an approaching pair (v_ij . r_ij < 0): alpha c_ij mu_ij / rho_ij, pair means [m^5/(kg s^2)]
+    (the rates pass and the wall-force pass share it, so the two see the same pair force)."""
+    c_ij = 0.5 * (c_i + sound_speed(consts, rho_j))
+    return consts.alpha * c_ij * mu / (0.5 * (rho_i + rho_j))
+
+
+@wp.func
+def laminar_factor(consts: SphConstants, rho_i: float, rho_j: float, r: float, r2: float, dw: float):
+    """m nu (rho_i + rho_j) / (rho_i rho_j) r W' / (r^2 + eta_l^2): the laminar term is this times v_ij [1/s]."""
+    return consts.mass * consts.nu * (rho_i + rho_j) / (rho_i * rho_j) * r * dw / (r2 + consts.eta2_laminar)
+
+
 @functools.cache
 def rates_pass(diffusion: int, viscosity: int, wall: int) -> NeighbourPass:
     """The rates pass with the scheme options fixed at compile time (``constants.DIFFUSION_*``,
@@ -143,7 +158,7 @@ def rates_pass(diffusion: int, viscosity: int, wall: int) -> NeighbourPass:
         r = wp.sqrt(r2)
         dw = kernel_dwdr(consts.kernel, r)
         grad = rij * (dw / r)
-        # Walls do not move, so their records hold zero velocity.
+        # Wall records hold the wall's own velocity (zero at rest).
         vij = q.v - xyz(bj)
         out.drho += consts.mass * wp.dot(vij, grad)
         if q.fluid:
@@ -163,8 +178,7 @@ def rates_pass(diffusion: int, viscosity: int, wall: int) -> NeighbourPass:
             pij = q.p_r2 + bj[3]
             if wp.static(artificial):
                 if vr < 0.0:
-                    c_ij = 0.5 * (q.c + sound_speed(consts, rhoj))
-                    pij -= consts.alpha * c_ij * mu / (0.5 * (rhoi + rhoj))
+                    pij -= monaghan_pi(consts, q.c, rhoi, rhoj, mu)
             out.acc -= (consts.mass * pij) * grad
             if wp.static(laminar):
                 vij_visc = vij
@@ -172,9 +186,7 @@ def rates_pass(diffusion: int, viscosity: int, wall: int) -> NeighbourPass:
                     if not fluid_j:
                         # Adami walls: the fictitious no-slip velocity, for viscosity only.
                         vij_visc = q.v - inputs.wall_velocity[j]
-                out.acc += (
-                    consts.mass * consts.nu * (rhoi + rhoj) / (rhoi * rhoj) * r * dw / (r2 + consts.eta2_laminar)
-                ) * vij_visc
+                out.acc += laminar_factor(consts, rhoi, rhoj, r, r2, dw) * vij_visc
         return out
 
     @wp.func
@@ -519,14 +531,10 @@ def wall_force_pass(viscosity: int, wall: int) -> NeighbourPass:
         if wp.static(artificial):
             vr = wp.dot(vij, rij)
             if vr < 0.0:
-                mu = consts.half_support * vr / (r2 + consts.eta2)
-                c_ij = 0.5 * (q.c + sound_speed(consts, rhoj))
-                pij -= consts.alpha * c_ij * mu / (0.5 * (q.rho + rhoj))
-        m2 = consts.mass * consts.mass
-        out.f -= (m2 * pij) * grad
+                pij -= monaghan_pi(consts, q.c, q.rho, rhoj, consts.half_support * vr / (r2 + consts.eta2))
+        out.f -= (consts.mass * consts.mass * pij) * grad
         if wp.static(laminar):
-            visc = q.v_visc - xyz(bj)
-            out.f += (m2 * consts.nu * (q.rho + rhoj) / (q.rho * rhoj) * r * dw / (r2 + consts.eta2_laminar)) * visc
+            out.f += (consts.mass * laminar_factor(consts, q.rho, rhoj, r, r2, dw)) * (q.v_visc - xyz(bj))
         return out
 
     @wp.func

@@ -11,8 +11,9 @@ import math
 
 import numpy as np
 
+from warp_sph import geometry
 from warp_sph.model import GAMMA, Model
-from warp_sph.scene import Scene, SceneError
+from warp_sph.scene import Scene, SceneError, body_names
 from warp_sph.smoothing import KERNELS
 
 
@@ -73,8 +74,6 @@ def near(points: np.ndarray, others: np.ndarray, radius: float) -> np.ndarray:
 
 def _mesh_particles(scene: Scene, sec, path: str, dp: float, shell=None, log=None) -> np.ndarray:
     """Lattice particles (n, 3) inside a mesh section (all of them for fluid, ``shell`` [m] deep for a wall)."""
-    from warp_sph import geometry
-
     mesh = geometry.load(sec, path, scene.base_dir, scene.source)
     clip = (np.array(scene.domain.min, np.float64), np.array(scene.domain.max, np.float64)) if shell is None else None
     pts, seconds = geometry.sample(mesh, dp, shell=shell, clip=clip)
@@ -90,11 +89,6 @@ def _mesh_particles(scene: Scene, sec, path: str, dp: float, shell=None, log=Non
     if log is not None:
         log.append(f"{mesh.label}: {len(mesh.triangles)} triangles, {len(pts)} {what}, sampled in {seconds:.2f} s")
     return pts
-
-
-def body_names(scene: Scene) -> list:
-    """Every boundary's name: its ``name``, or boundary_K."""
-    return [b.name or f"boundary_{i}" for i, b in enumerate(scene.boundaries)]
 
 
 def _boundary_particles(scene: Scene, dp: float, layers_auto: int, log=None, bodies=None):
@@ -186,8 +180,6 @@ def _extent(scene: Scene, sec, path: str):
     """(lower, upper) of a box section, or of a mesh section's bounding box [m] (Python floats)."""
     if sec.type != "mesh":
         return list(sec.min), list(sec.max)
-    from warp_sph import geometry
-
     lo, hi = geometry.load(sec, path, scene.base_dir, scene.source).bounds
     return lo.tolist(), hi.tolist()
 
@@ -340,8 +332,6 @@ def build(scene: Scene) -> Model:
     for bi, ((_name, first, end), b) in enumerate(zip(bodies, scene.boundaries, strict=True)):
         if b.type != "mesh" or end == first:
             continue
-        from warp_sph import geometry
-
         mesh = geometry.load(b, f"boundaries[{bi}]", scene.base_dir, scene.source)
         out = geometry.inside(mesh, fluid) | near(fluid, bnd[first:end], dp * (1.0 - 1e-6))
         if np.any(out & keep):

@@ -233,6 +233,11 @@ def _is_number(x) -> bool:
     return isinstance(x, int | float) and not isinstance(x, bool)
 
 
+def body_names(scene: Scene) -> list:
+    """Every boundary's name: its ``name``, or boundary_K (K its index)."""
+    return [b.name or f"boundary_{i}" for i, b in enumerate(scene.boundaries)]
+
+
 def _check_mesh(scene: Scene, sec, path: str, fill: bool):
     """A mesh boundary or fluid block: 3D, readable, not wholly outside the domain, closed if it is filled."""
     from warp_sph import geometry
@@ -346,7 +351,7 @@ def _check_geometry(scene: Scene, source: str):
     from warp_sph import motion
 
     motion.check(scene)
-    names = [b.name or f"boundary_{i}" for i, b in enumerate(scene.boundaries)]
+    names = body_names(scene)
     for i in range(len(names)):
         if names[i] in names[:i]:
             fail(f"boundaries[{i}].name", f"{names[i]!r} is already the name of boundaries[{names.index(names[i])}]")

@@ -76,6 +76,15 @@ class Simulation:
         # One state, advanced in place: the scheme's sorted scratch holds the previous values.
         self.state = self.scheme.new_state()
         self.state.upload(self.model.x, self.model.v, self.model.rho)
+        # Damping zones as launch arguments (lower, upper, axis, towards_max, strength), built once.
+        d = self.model.dimensions
+        self._damping = []
+        for z in self.scene.damping:
+            lo, hi = np.full(3, -1e30), np.full(3, 1e30)
+            lo[:d], hi[:d] = z.min, z.max
+            self._damping.append(
+                (wp.vec3(*lo.tolist()), wp.vec3(*hi.tolist()), "xyz".index(z.axis), int(z.towards == "max"), z.strength)
+            )
         self.motion = None
         if any(b.motion is not None for b in self.scene.boundaries):
             from warp_sph.motion import Motion
@@ -134,7 +143,7 @@ class Simulation:
         self.time += dt
         if self.motion is not None:
             self.motion.apply(self.state, self.time, self.scheme.n_active)
-        if self.scene.damping:
+        if self._damping:
             self._damp(dt)
         self.steps += 1
         self.dt = self.scheme.stable_dt()
@@ -147,10 +156,7 @@ class Simulation:
         history with it, or the next step would restore it)."""
         from warp_sph.kernels import damping as kd
 
-        d = self.model.dimensions
-        for z in self.scene.damping:
-            lo, hi = np.full(3, -1e30), np.full(3, 1e30)
-            lo[:d], hi[:d] = z.min, z.max
+        for lower, upper, axis, towards_max, strength in self._damping:
             for v in (self.state.v, self.state.v_prev):
                 if v is None:
                     continue
@@ -161,11 +167,11 @@ class Simulation:
                         self.scheme.consts,
                         self.state.x,
                         self.state.ids,
-                        wp.vec3(*lo.tolist()),
-                        wp.vec3(*hi.tolist()),
-                        "xyz".index(z.axis),
-                        1 if z.towards == "max" else 0,
-                        float(z.strength * dt),
+                        lower,
+                        upper,
+                        axis,
+                        towards_max,
+                        float(strength * dt),
                     ],
                     outputs=[v],
                     device=self.device,

@@ -101,8 +101,8 @@ class Scheme(abc.ABC):
 
     def boundary_forces(self, state: State) -> np.ndarray:
         """The force [N] (per metre in 2D) the fluid exerts on each boundary particle, (n_boundary, 3) by
-        id - n_fluid (force probes)."""
-        raise NotImplementedError(f"{type(self).__name__} does not compute wall forces")
+        id - n_fluid (force probes). Optional: a scheme without it cannot run force probes."""
+        raise NotImplementedError(f"{type(self).__name__} does not compute wall forces (force probes)")
 
     def stats(self) -> dict:
         """Scheme-specific numbers for the progress line and run.json (e.g. iterations per step)."""

@@ -129,6 +129,7 @@ class Wcsph(Scheme):
         cfg = scene.solver
         diffusion, viscosity, wall = scheme_options(cfg)
         self.rates_pass = kw.rates_pass(diffusion, viscosity, wall)
+        self.wall_force_pass = kw.wall_force_pass(viscosity, wall)  # built here, compiled on first use
         self.adami = wall == kc.WALL_ADAMI
         self.shifting = cfg.shifting > 0.0
         self.summation = cfg.density_model == "summation"
@@ -251,15 +252,19 @@ class Wcsph(Scheme):
 
     def rates(self, rec: kc.Records):
         """Density (summation), walls (Adami) and the rates pass: dv/dt, drho/dt and the stable dt bound."""
+        self.complete(rec)
+        kn.launch(
+            self.rates_pass, self.cells, self.reach, self.consts, rec, self._rates_in, self._rates_out, self.device
+        )
+
+    def complete(self, rec: kc.Records):
+        """What the records need before a pass over pair forces: summation density, Adami wall records."""
         if self.summation:
             self.density(rec)
         if self.adami:
             kn.launch(
                 kcorr.WALLS, self.cells, self.reach, self.consts, rec, self._walls_in, self._walls_out, self.device
             )
-        kn.launch(
-            self.rates_pass, self.cells, self.reach, self.consts, rec, self._rates_in, self._rates_out, self.device
-        )
 
     def shift(self, state_out: State, dt: float):
         """Particle shifting of the new state, from the concentration gradient at the step's start."""
@@ -289,18 +294,12 @@ class Wcsph(Scheme):
         if self._wall_force is None:
             self._wall_force = kw.WallForceOutputs()
             self._wall_force.force = wp.zeros(self.n, dtype=wp.vec3, device=self.device)
-        _diffusion, viscosity, wall = scheme_options(self.scene.solver)
         self.sort(state)
         rec = self.sorted.rec
-        if self.summation:
-            self.density(rec)
-        if self.adami:
-            kn.launch(
-                kcorr.WALLS, self.cells, self.reach, self.consts, rec, self._walls_in, self._walls_out, self.device
-            )
+        self.complete(rec)
         self._wall_force.force.zero_()
         kn.launch(
-            kw.wall_force_pass(viscosity, wall),
+            self.wall_force_pass,
             self.cells,
             self.reach,
             self.consts,
