@@ -60,6 +60,11 @@ class SphConstants:
         shift: Particle shifting coefficient A [-]; 0 disables shifting.
         w_dp: W(dp), the kernel at the initial particle spacing [1/m^d] (set when shifting).
         dimensions: Number of space dimensions d.
+        own_axis: Axis along which this rank's particles are cut from the others' (domain decomposition).
+        own_min: Lower end of this rank's slab along ``own_axis`` [m] (-1e30 for one rank).
+        own_max: Upper end (exclusive) [m] (1e30 for one rank): only particles in the slab set the time step
+            and count in the checks, so that halo copies of other ranks' particles neither repeat nor
+            distort them.
     """
 
     kernel: KernelParams
@@ -83,6 +88,9 @@ class SphConstants:
     shift: float
     w_dp: float
     dimensions: int
+    own_axis: int
+    own_min: float
+    own_max: float
 
 
 @wp.struct
@@ -96,6 +104,12 @@ class Records:
 
     x_rho: wp.array[wp.vec4]
     v_p: wp.array[wp.vec4]
+
+
+@wp.func
+def owns(consts: SphConstants, x: wp.vec3):
+    """Whether a particle at ``x`` belongs to this rank's slab (always, for one rank)."""
+    return x[consts.own_axis] >= consts.own_min and x[consts.own_axis] < consts.own_max
 
 
 @wp.func

@@ -42,6 +42,7 @@ from warp_sph.kernels.constants import (
     WALL_ADAMI,
     Records,
     SphConstants,
+    owns,
     pack_records,
     sound_speed,
     wrap_position,
@@ -196,6 +197,7 @@ def rates_pass(diffusion: int, viscosity: int, wall: int) -> NeighbourPass:
         acc = q.acc
         if q.fluid:
             acc += consts.gravity + consts.body_force
+        if q.fluid and owns(consts, q.x):
             dt_force = wp.sqrt(consts.half_support / wp.max(wp.length(acc), 1.0e-20))
             dt_cv = consts.half_support / (q.c + q.mu_max)
             dt_i = wp.min(dt_force, dt_cv)
@@ -443,6 +445,8 @@ def check_fluid(
         wp.atomic_add(count_out, CHECK_NONFINITE, 1)
         wp.atomic_min(first_out, CHECK_NONFINITE, pid)
         return
+    if not owns(consts, xi):
+        return  # a halo copy: its owner counts it
     wp.atomic_max(speed2_out, 0, wp.dot(vi, vi))
     if (
         xi[0] < consts.domain_min[0]

@@ -17,8 +17,9 @@ from warp_sph.io.atomic import write_bytes_atomic
 FOLDER = "checkpoints"
 
 
-def save(sim, directory, frame: int) -> pathlib.Path:
-    """Writes the state of ``sim`` after frame ``frame`` into ``directory/checkpoints`` (atomically)."""
+def save(sim, directory, frame: int) -> pathlib.Path | None:
+    """Writes the state of ``sim`` after frame ``frame`` into ``directory/checkpoints`` (atomically); in a
+    decomposed run every rank calls it and rank 0 writes (the others get None)."""
     folder = pathlib.Path(directory) / FOLDER
     folder.mkdir(parents=True, exist_ok=True)
     scene = sim.scene.to_dict()
@@ -29,11 +30,12 @@ def save(sim, directory, frame: int) -> pathlib.Path:
         "frame": int(frame),
         "steps": int(sim.steps),
         "wall_time": float(sim.wall_time),
-        "n_active": int(sim.scheme.n_active),
         "max_speed": float(sim.max_speed),
     }
+    arrays, meta["n_active"] = sim.checkpoint_arrays()  # a decomposed run gathers every rank's particles
+    if not sim.is_root:
+        return None
     buf = io.BytesIO()
-    arrays = {name: arr.numpy() for name, arr in sim.state.arrays().items()}
     np.savez(
         buf,
         **arrays,

@@ -126,6 +126,7 @@ def sph_constants(model: Model, solver_cfg, viscosity: float) -> kc.SphConstants
     c.background_pressure = float(solver_cfg.background_pressure)
     c.shift = float(solver_cfg.shifting)
     c.dimensions = int(model.dimensions)
+    c.own_axis, c.own_min, c.own_max = 0, -1.0e30, 1.0e30  # one rank owns everything
     return c
 
 

@@ -73,7 +73,8 @@ class Probes:
                 else (f"{p.type}_{k}" if p.type in ("pressure", "height") else p.type)
             )
             self.names.append(p.name or default)
-        self._wall_forces = None  # (step, per-boundary-particle forces) of the last force sample
+        self._wall_forces = None  # (step, forces, positions) of every boundary particle at the last sample
+        self._wants_forces = any(p.type == "force_component" for p in self.specs)
 
     def __len__(self):
         return len(self.specs)
@@ -82,9 +83,14 @@ class Probes:
         return ",".join(["time"] + self.names)
 
     def sample(self) -> list:
-        """Current values of every probe (NaN where a pressure probe is dry)."""
+        """Current values of every probe (NaN where a pressure probe is dry); None on a rank other than 0 of a
+        decomposed run, which only takes part in gathering the particles."""
         sim = self.sim
         f = sim.fluid()
+        if self._wants_forces and (self._wall_forces is None or self._wall_forces[0] != sim.steps):
+            self._wall_forces = (sim.steps, *sim.wall_forces())
+        if f is None:
+            return None
         m = sim.model
         x = f["position"].astype(np.float64)
         v = f["velocity"].astype(np.float64)
@@ -114,17 +120,10 @@ class Probes:
     def _force(self, p) -> dict:
         """Force and moment components on body ``p.body`` (see the module docstring)."""
         sim = self.sim
-        if self._wall_forces is None or self._wall_forces[0] != sim.steps:
-            self._wall_forces = (sim.steps, sim.scheme.boundary_forces(sim.state))
         first, end = sim.model.bodies[p.body]
         n_f = sim.n_fluid
         f = self._wall_forces[1][first - n_f : end - n_f]
-        # Where the body's particles are now (moving walls): their rows in the state, found by id.
-        n = sim.scheme.n_active
-        ids = sim.state.ids.numpy()[:n]
-        order = np.argsort(ids)
-        rows = order[np.searchsorted(ids[order], np.arange(first, end))]
-        x = sim.state.x.numpy()[rows].astype(np.float64)
+        x = self._wall_forces[2][first - n_f : end - n_f].astype(np.float64)  # where they are now (moving walls)
         about = np.zeros(3)
         about[: sim.model.dimensions] = p.about
         total = f.sum(axis=0)
@@ -267,6 +266,9 @@ class ProbeWriter:
                 self.filters[k] = _Filter(flt.type, flt.window)
                 names.append(f"{name}_raw")
         self.header = ",".join(["time"] + names)
+        self._file = None
+        if not sim.is_root:
+            return  # only rank 0 of a decomposed run writes
         mode = "a" if resume and self.path.exists() else "w"
         self._file = open(self.path, mode, encoding="utf-8")  # noqa: SIM115 - kept open for the whole run
         if mode == "w":
@@ -275,7 +277,10 @@ class ProbeWriter:
 
     def __call__(self, sim):
         values = []
-        for k, v in enumerate(self.probes.sample()):
+        sample = self.probes.sample()
+        if sample is None:
+            return
+        for k, v in enumerate(sample):
             if k in self.filters:
                 values += [self.filters[k](sim.time, v), v]
             else:
@@ -284,4 +289,5 @@ class ProbeWriter:
         self._file.flush()
 
     def close(self):
-        self._file.close()
+        if self._file is not None:
+            self._file.close()

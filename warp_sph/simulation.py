@@ -68,14 +68,13 @@ class Simulation:
         self.device = wp.get_device(device or default_device())
         check_size(self.scene, self.device)  # before any allocation: refuse what cannot fit
         self.model = build(self.scene)
-        scheme = registry.resolve(registry.SCHEMES, self.scene.solver.scheme)
         try:
-            self.scheme = scheme(self.model, self.scene, self.device)
+            self.scheme = self._new_scheme()
         except ValueError as err:  # the cell grid refuses a domain it cannot cover within bounded memory
             raise SceneError("domain", str(err), self.scene.source) from None
         # One state, advanced in place: the scheme's sorted scratch holds the previous values.
         self.state = self.scheme.new_state()
-        self.state.upload(self.model.x, self.model.v, self.model.rho)
+        self._upload_initial()
         # Damping zones as launch arguments (lower, upper, axis, towards_max, strength), built once.
         d = self.model.dimensions
         self._damping = []
@@ -94,7 +93,7 @@ class Simulation:
         self.time = 0.0
         self.steps = 0
         self.scheme.prepare(self.state)
-        self.dt = self.scheme.stable_dt()
+        self.dt = self._stable_dt()
         self.wall_time = 0.0
         self.resumed_frame = None
         self.escaped = []  # (time, id, x, v, rho) of each fluid particle removed for leaving the domain
@@ -102,27 +101,71 @@ class Simulation:
         self._mach_warned = False
 
     @classmethod
-    def from_checkpoint(cls, path, device=None) -> "Simulation":
-        """Rebuilds a simulation from a checkpoint written by :func:`warp_sph.checkpoint.save`."""
+    def from_checkpoint(cls, path, device=None, **kwargs) -> "Simulation":
+        """Rebuilds a simulation from a checkpoint written by :func:`warp_sph.checkpoint.save` (``kwargs`` go to
+        the constructor)."""
         from warp_sph import checkpoint
 
         meta, arrays = checkpoint.load(path)
         scene = load_scene(meta["scene"], base_dir=pathlib.Path(meta["base_dir"]))
         scene.source = meta["source"]
-        sim = cls(scene, device=device)
+        sim = cls(scene, device=device, **kwargs)
         if len(arrays["x"]) != sim.model.n:
             raise ValueError(f"{path}: checkpoint holds {len(arrays['x'])} particles, the scene builds {sim.model.n}")
-        previous = (arrays["v_prev"], arrays["rho_prev"]) if "v_prev" in arrays else None
-        sim.state.upload(arrays["x"], arrays["v"], arrays["rho"], arrays["ids"], previous)
         sim.time, sim.dt = float(arrays["clock"][0]), float(arrays["clock"][1])
         sim.steps = int(meta["steps"])
         sim.scheme.steps_taken = sim.steps
         sim.wall_time = float(meta["wall_time"])
         sim.resumed_frame = int(meta["frame"])
-        sim.scheme.set_active(int(meta.get("n_active", sim.model.n)))
         sim.max_speed = float(meta.get("max_speed", 0.0))
         sim.escaped = [tuple(row) for row in arrays.get("escaped", np.zeros((0, 0))).tolist()]
+        sim._restore(arrays, int(meta.get("n_active", sim.model.n)))
         return sim
+
+    # --- what a decomposed run (warp_sph.parallel) replaces -----------------------------------------------
+    @property
+    def is_root(self) -> bool:
+        """Whether this process writes the output (the only one here; rank 0 of a decomposed run)."""
+        return True
+
+    def _new_scheme(self):
+        """The scene's scheme over every particle of the model."""
+        scheme = registry.resolve(registry.SCHEMES, self.scene.solver.scheme)
+        return scheme(self.model, self.scene, self.device)
+
+    def _upload_initial(self):
+        """Puts the model's particles into the state."""
+        self.state.upload(self.model.x, self.model.v, self.model.rho)
+
+    def _restore(self, arrays: dict, n_active: int):
+        """Puts a checkpoint's particle arrays (``checkpoint.load``) into the state; the first ``n_active``
+        take part."""
+        previous = (arrays["v_prev"], arrays["rho_prev"]) if "v_prev" in arrays else None
+        self.state.upload(arrays["x"], arrays["v"], arrays["rho"], arrays["ids"], previous)
+        self.scheme.set_active(n_active)
+
+    def _exchange(self):
+        """Before each step, what other ranks must see of this one's particles (nothing for one rank)."""
+
+    def _stable_dt(self) -> float:
+        """The next step's stable time step [s] (over every rank of a decomposed run)."""
+        return self.scheme.stable_dt()
+
+    def checkpoint_arrays(self) -> tuple:
+        """``(arrays, n_active)``: every particle's state arrays as host copies, as a checkpoint stores them
+        (particles ``[0, n_active)`` take part, escaped ones follow)."""
+        return {name: arr.numpy().copy() for name, arr in self.state.arrays().items()}, int(self.scheme.n_active)
+
+    def wall_forces(self) -> tuple:
+        """``(force, x)``: the force [N] (per metre in 2D) the fluid exerts on each boundary particle and its
+        position [m], both (n_boundary, 3) by id - n_fluid (force probes)."""
+        force = self.scheme.boundary_forces(self.state)
+        n = self.scheme.n_active
+        ids = self.state.ids.numpy()[:n]
+        wall = ids >= self.n_fluid
+        x = np.zeros((self.n_boundary, 3))
+        x[ids[wall] - self.n_fluid] = self.state.x.numpy()[:n][wall]
+        return force, x
 
     # --- sizes ---------------------------------------------------------------------------------------
     @property
@@ -139,6 +182,7 @@ class Simulation:
         dt = min(self.dt, max_dt)
         if not dt >= self.scene.time.dt_min:
             self._fail_dt(dt)
+        self._exchange()
         self.scheme.step(self.state, self.state, dt)
         self.time += dt
         if self.motion is not None:
@@ -146,7 +190,7 @@ class Simulation:
         if self._damping:
             self._damp(dt)
         self.steps += 1
-        self.dt = self.scheme.stable_dt()
+        self.dt = self._stable_dt()
         if self.steps % CHECK_INTERVAL == 0 or not math.isfinite(self.dt):
             self.check()
         return dt

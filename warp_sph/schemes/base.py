@@ -42,6 +42,21 @@ class StageTimer:
         self.seconds[stage] = self.seconds.get(stage, 0.0) + time.perf_counter() - start
 
 
+def reach(model: Model) -> tuple:
+    """``(lower, upper)`` 3-vectors [m] of every place a particle of ``model`` can be: the domain (fluid that
+    leaves it is removed), the wall particles and the region moving walls sweep; along periodic axes one period
+    from the domain's lower end."""
+    d = model.dimensions
+    lower, upper = np.zeros(3), np.zeros(3)
+    lower[:d] = np.minimum(model.x[:, :d].min(axis=0), model.domain_min[:d])
+    upper[:d] = np.maximum(model.x[:, :d].max(axis=0), model.domain_max[:d])
+    if model.swept is not None:
+        lower[:d] = np.minimum(lower[:d], model.swept[0][:d])
+        upper[:d] = np.maximum(upper[:d], model.swept[1][:d])
+    period = model.period if model.period is not None else np.zeros(3)
+    return np.where(period > 0, model.domain_min, lower), upper
+
+
 class Scheme(abc.ABC):
     """A time-stepping method over one scene's particles on one device.
 
@@ -53,6 +68,10 @@ class Scheme(abc.ABC):
         model: Particles and constants from :func:`warp_sph.builder.build`.
         scene: The validated scene (its ``solver`` and ``material`` sections).
         device: Warp device.
+        capacity: Particles the state holds (default: the model's); a rank of a decomposed run holds its
+            own particles and the halo copies of its neighbours', fewer than the model's.
+        bounds: ``(lower, upper)`` 3-vectors [m] that the cell grid must cover, or None for every place a
+            particle of the model can reach (the domain, the walls, where moving walls go).
 
     Attributes:
         consts: The device constants (:class:`~warp_sph.kernels.constants.SphConstants`).
@@ -60,12 +79,13 @@ class Scheme(abc.ABC):
         steps_taken: Steps since the start of the run (restored on resume).
     """
 
-    def __init__(self, model: Model, scene, device):
+    def __init__(self, model: Model, scene, device, capacity: int = None, bounds: tuple = None):
         self.model = model
         self.scene = scene
         self.device = wp.get_device(device)
-        self.n = model.n
-        self.n_active = model.n  # particles [0, n_active) take part; escaped fluid particles follow them
+        self.n = int(capacity) if capacity is not None else model.n
+        self.n_active = self.n  # particles [0, n_active) take part; escaped fluid particles follow them
+        self.bounds = bounds if bounds is not None else reach(model)
         self.n_fluid = model.n_fluid
         self.consts = sph_constants(model, scene.solver, scene.material.viscosity)
         self.timer = StageTimer()

@@ -124,8 +124,8 @@ class Wcsph(Scheme):
     """Weakly-compressible SPH with dynamic or Adami wall particles; symplectic or Verlet time integration;
     optional summation density and particle shifting. See :class:`~warp_sph.schemes.base.Scheme`."""
 
-    def __init__(self, model, scene, device):
-        super().__init__(model, scene, device)
+    def __init__(self, model, scene, device, capacity=None, bounds=None):
+        super().__init__(model, scene, device, capacity, bounds)
         cfg = scene.solver
         diffusion, viscosity, wall = scheme_options(cfg)
         self.rates_pass = kw.rates_pass(diffusion, viscosity, wall)
@@ -140,13 +140,9 @@ class Wcsph(Scheme):
         laminar = viscosity == kc.VISCOSITY_LAMINAR and nu > 0.0
         self.viscous_dt = 0.125 * model.half_support**2 / nu if laminar else math.inf
         d, n, dev = model.dimensions, self.n, self.device
-        # The grid spans the domain (fluid must stay inside it) and every particle (walls may lie outside).
-        lower, upper = np.zeros(3), np.zeros(3)
-        lower[:d] = np.minimum(model.x[:, :d].min(axis=0), model.domain_min[:d])
-        upper[:d] = np.maximum(model.x[:, :d].max(axis=0), model.domain_max[:d])
+        # The grid spans every place a particle can reach (the domain, the walls, the walls' motion).
         period = model.period if model.period is not None else np.zeros(3)
-        lower = np.where(period > 0, model.domain_min, lower)
-        self.cells = CellList(lower, upper, model.support, n, d, dev, period=period)
+        self.cells = CellList(*self.bounds, model.support, n, d, dev, period=period)
         self.integrator = INTEGRATORS[cfg.integrator](self)
         self.sorted = Sorted(n, dev, previous=self.integrator.needs_history)
         self.dvdt = wp.zeros(n, dtype=wp.vec3, device=dev)
