@@ -64,9 +64,13 @@ CHECK_OUTSIDE = wp.constant(1)
 @wp.struct
 class RatesInputs:
     """Attributes: wall_velocity: (n,) fictitious no-slip velocity of Adami wall particles [m/s] (read only
-    with Adami walls and laminar viscosity; one unused entry otherwise)."""
+    with Adami walls and laminar viscosity; one unused entry otherwise). needed_min, needed_max: the particles
+    whose rates are computed, by their coordinate along ``consts.own_axis`` [m]; the others get no pair terms
+    (a rank's halo copies whose rates no owned particle's step depends on; +-1e30 for one rank)."""
 
     wall_velocity: wp.array[wp.vec3]
+    needed_min: float
+    needed_max: float
 
 
 @wp.struct
@@ -125,7 +129,7 @@ def rates_pass(diffusion: int, viscosity: int, wall: int) -> NeighbourPass:
         bi = rec.v_p[i]
         q = RatesParticle()
         q.x = xyz(ai)
-        q.active = True
+        q.active = q.x[consts.own_axis] >= inputs.needed_min and q.x[consts.own_axis] < inputs.needed_max
         q.v = xyz(bi)
         q.fluid = ai[3] > 0.0
         q.rho = wp.abs(ai[3])

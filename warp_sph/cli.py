@@ -157,30 +157,39 @@ def run(scene, args) -> int:
     # Imported after validation so that a bad scene is refused without starting Warp.
     import math
 
-    from warp_sph import checkpoint
+    from warp_sph import checkpoint, mpi, parallel
     from warp_sph.io.output import OutputWriter, resolve_directory
     from warp_sph.simulation import Simulation, SimulationError, default_device, init_warp
 
     init_warp(verbose=args.verbose)
-    device = args.device or default_device()
     try:
+        comm = mpi.world()  # None unless started by mpiexec on several ranks
+    except SceneError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    root = comm is None or comm.rank == 0
+    say = print if root else (lambda *a, **k: None)  # rank 0 speaks for every rank
+    kind = parallel.DistributedSimulation if comm is not None else Simulation
+    extra = {"comm": comm} if comm is not None else {}
+    try:
+        device = mpi.rank_device(comm, args.device) if comm is not None else (args.device or default_device())
         if args.resume:
             latest = checkpoint.latest(args.resume)
             if latest is None:
-                print(
+                say(
                     f"error: {args.resume}: no checkpoint to resume from (none in {checkpoint.FOLDER}/)",
                     file=sys.stderr,
                 )
                 return 2
-            sim = Simulation.from_checkpoint(latest, device=device)
+            sim = kind.from_checkpoint(latest, device=device, **extra)
             scene = sim.scene
         else:
-            sim = Simulation(scene, device=device)
+            sim = kind(scene, device=device, **extra)
     except SceneError as err:
-        print(f"error: {err}", file=sys.stderr)
+        say(f"error: {err}", file=sys.stderr)
         return 2
     except (RuntimeError, ValueError, OSError) as err:
-        print(f"error: cannot start on device {device!r}: {err}", file=sys.stderr)
+        say(f"error: cannot start on device {args.device or 'default'!r}: {err}", file=sys.stderr)
         return 2
     if args.end_time is not None:
         scene.time.end = float(args.end_time)
@@ -189,24 +198,26 @@ def run(scene, args) -> int:
     every = _checkpoint_frames(args.checkpoint_every, scene.output.fps) if args.checkpoint_every else None
     if args.check:
         n = sim.n_fluid + sim.n_boundary
-        print(
+        memory = sim.device_bytes
+        say(
             f"{scene.name}: valid. {sim.model.dimensions}D, {sim.n_fluid} fluid + {sim.n_boundary} boundary particles, "
             f"dp = {sim.model.dp:g} m, h = {sim.model.h:g} m ({scene.solver.kernel}, support {sim.model.support:g} m), "
             f"c0 = {sim.model.c0:.4g} m/s, first dt = {sim.dt:.3g} s, about {sim.model.fluid_height:g} m of water; "
             f"end time {scene.time.end:g} s (about {scene.time.end / sim.dt:.0f} steps), "
             f"{int(scene.time.end * scene.output.fps + 1e-9) + 1} frames as {', '.join(formats) or 'nothing'} to "
-            f"{out_dir}; device memory {sim.device_bytes / 2**20:.1f} MiB "
-            f"({sim.device_bytes / n:.0f} bytes per particle)."
+            f"{out_dir}; device memory {memory / 2**20:.1f} MiB ({memory / n:.0f} bytes per particle)."
         )
         for line in sim.model.geometry_log or []:
-            print(f"  mesh {line}")
+            say(f"  mesh {line}")
+        if comm is not None:
+            say(f"  {_ranks_line(sim)}")
         return 0
     end = scene.time.end
     n_frames = int(math.floor(end * scene.output.fps + 1e-9))
     if n_frames < end * scene.output.fps * (1.0 - 1e-12):
         n_frames += 1  # the final state, between two frame times, is written as the last frame
     if not args.quiet:
-        print(
+        say(
             f"warp_sph: {scene.name} on {sim.device} ({sim.device.name}): {sim.n_fluid} fluid + {sim.n_boundary} "
             f"boundary particles, dp = {sim.model.dp:g} m, h = {sim.model.h:g} m, c0 = {sim.model.c0:.3g} m/s, "
             f"first dt = {sim.dt:.3g} s ({sim.model.c0_reason}); writing {', '.join(formats) or 'nothing'} to "
@@ -214,13 +225,21 @@ def run(scene, args) -> int:
             flush=True,
         )
         for line in sim.model.geometry_log or []:
-            print(f"  mesh {line}", flush=True)
+            say(f"  mesh {line}", flush=True)
+        if comm is not None:
+            say(f"  {_ranks_line(sim)}", flush=True)
+    info = sim.run_info(resume=bool(args.resume))  # collective on several ranks (gathers the walls)
     try:
-        writer = OutputWriter(out_dir, formats, sim.run_info(resume=bool(args.resume)))
+        writer = OutputWriter(out_dir, formats, info) if root else _NoWriter()
+        failed = 0
     except OSError as err:
-        print(f"error: cannot write to output directory {out_dir}: {err}", file=sys.stderr)
+        say(f"error: cannot write to output directory {out_dir}: {err}", file=sys.stderr)
+        failed = 1
+    if comm is not None and comm.allreduce(failed, op=mpi._op("MAX")):
         return 2
-    progress = Progress(sim, end, n_frames, args.quiet)
+    if failed:
+        return 2
+    progress = Progress(sim, end, n_frames, args.quiet or not root)
     probes = None
     if scene.probes:
         from warp_sph.probes import ProbeWriter
@@ -228,9 +247,14 @@ def run(scene, args) -> int:
         probes = ProbeWriter(sim, out_dir, resume=bool(args.resume))
 
     def on_frame(s, k):
-        fields = s.fluid()
-        if s.motion is not None:  # moving walls: their particles go into every frame too
-            fields["boundary"] = s.boundary()
+        fields = s.fluid()  # collective on several ranks: rank 0 gets every particle, the others None
+        walls = s.boundary() if s.motion is not None else None  # moving walls go into every frame too
+        if not root:
+            if every and k > 0 and k % every == 0:
+                checkpoint.save(s, out_dir, k)  # takes part in the gather
+            return
+        if walls is not None:
+            fields["boundary"] = walls
         writer.write_frame(s.time, fields)
         if every and k > 0 and k % every == 0:
             writer.save()
@@ -246,16 +270,22 @@ def run(scene, args) -> int:
     except OSError as err:
         print(f"error: writing output in {out_dir} failed at t = {sim.time:.6g} s: {err}", file=sys.stderr)
         status, reason = 1, "output failed"
+        if comm is not None:  # only rank 0 writes: the others wait in the next exchange, so stop them all
+            writer.close(dict(status=reason))
+            comm.Abort(1)
     except KeyboardInterrupt:
         print(f"interrupted at t = {sim.time:.6g} s, step {sim.steps}", file=sys.stderr)
         status, reason = 130, "interrupted"
+        if comm is not None:  # the ranks may stand at different places: end them all, frames stay valid
+            comm.Abort(130)
     summary = dict(sim.summary(), status=reason)
     writer.close(summary)
-    sim.write_escaped(out_dir)
+    if root:
+        sim.write_escaped(out_dir)
     if probes is not None:
         probes.close()
     rate = sim.steps * (sim.n_fluid + sim.n_boundary) / sim.wall_time if sim.wall_time > 0 else 0.0
-    print(
+    say(
         f"{scene.name} {reason}: {sim.time:.6g} s simulated in {sim.steps} steps and {sim.wall_time:.1f} s of wall "
         f"time on {sim.device} ({_sig(sim.steps / max(sim.wall_time, 1e-9))} steps/s, {rate:.3g} particle-steps/s); "
         f"{sim.n_fluid} fluid and {sim.n_boundary} boundary particles"
@@ -264,6 +294,31 @@ def run(scene, args) -> int:
         f"{out_dir}."
     )
     return status
+
+
+def _ranks_line(sim) -> str:
+    """How a decomposed run is cut: ranks, axis, cuts, halo width."""
+    s = sim.slabs
+    cuts = ", ".join(f"{c:.4g}" for c in s.cuts)
+    return (
+        f"{sim.size} ranks: slabs along {'xyz'[s.axis]} cut at {cuts} m (balanced by particle count), halo "
+        f"{s.halo:.4g} m; output gathered on rank 0"
+    )
+
+
+class _NoWriter:
+    """The output writer of ranks other than 0, which write nothing."""
+
+    frames = 0
+
+    def write_frame(self, time, fields):
+        pass
+
+    def save(self):
+        pass
+
+    def close(self, summary):
+        pass
 
 
 if __name__ == "__main__":

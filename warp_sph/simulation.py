@@ -280,16 +280,14 @@ class Simulation:
         Raises:
             SimulationError: saying when, where and the likely cause.
         """
-        bad, first_bad, out, first_out, speed = self.scheme.check(self.state)
+        bad, first_bad, out, _first_out, speed = self._check_counts()
         self.max_speed = max(self.max_speed, speed)
         if speed > 0.1 * self.model.c0 and not self._mach_warned:
             self._mach_warned = True
-            print(
-                f"warning: at t = {self.time:.6g} s the fastest fluid particle moves at {speed:.3g} m/s, Mach "
+            self._warn(
+                f"at t = {self.time:.6g} s the fastest fluid particle moves at {speed:.3g} m/s, Mach "
                 f"{speed / self.model.c0:.2f} > 0.1 for c0 = {self.model.c0:.3g} m/s: densities err by more than "
-                "1 % and walls may leak; raise solver.expected_max_speed (or solver.sound_speed)",
-                file=sys.stderr,
-                flush=True,
+                "1 % and walls may leak; raise solver.expected_max_speed (or solver.sound_speed)"
             )
         if bad == 0 and out == 0:
             return
@@ -300,14 +298,30 @@ class Simulation:
             "solver.sound_speed, or lower solver.cfl"
         )
         if bad:
-            x, _v, _rho, ids = self._active_host()
-            nonfinite = (ids < self.n_fluid) & ~np.isfinite(x).all(axis=1)
-            first = np.sort(ids[nonfinite])[:3].tolist() or [first_bad]
+            first = self._nonfinite_ids()[:3] or [first_bad]
             raise SimulationError(
                 f"simulation blew up {where}: {bad} fluid particle(s) have non-finite position, velocity or "
                 f"density (first ids {first}); likely cause: {cause}"
             )
         self._remove_escaped(where, cause)
+
+    def _check_counts(self) -> tuple:
+        """``(nonfinite, first_nonfinite, outside, first_outside, max_speed)`` of the fluid (``Scheme.check``)."""
+        return self.scheme.check(self.state)
+
+    def _nonfinite_ids(self) -> list:
+        """Sorted ids of the fluid particles with a non-finite position."""
+        x, _v, _rho, ids = self._active_host()
+        return np.sort(ids[(ids < self.n_fluid) & ~np.isfinite(x).all(axis=1)]).tolist()
+
+    def _owned_rows(self, x: np.ndarray) -> np.ndarray:
+        """Which of the particles at ``x`` (n, 3) this process owns (all; a rank: those in its slab)."""
+        return np.ones(len(x), dtype=bool)
+
+    def _gathered_by_id(self, ids, *arrays) -> tuple:
+        """``ids`` and ``arrays`` (rows of this process's particles) of every process, sorted by id."""
+        order = np.argsort(ids, kind="stable")
+        return (ids[order], *(a[order] for a in arrays))
 
     def _active_host(self):
         """Host copies of the active particles' x, v, rho and ids (state order)."""
@@ -321,21 +335,23 @@ class Simulation:
         d = self.model.dimensions
         lo, hi = self.model.domain_min[:d], self.model.domain_max[:d]
         x, v, rho, ids = self._active_host()
-        out = (ids < self.n_fluid) & np.any((x[:, :d] < lo) | (x[:, :d] > hi), axis=1)
-        k = int(out.sum())
+        out = (ids < self.n_fluid) & np.any((x[:, :d] < lo) | (x[:, :d] > hi), axis=1) & self._owned_rows(x)
+        # Every rank's escaped particles (one rank: these), by id.
+        out_ids, out_x, out_v, out_rho = self._gathered_by_id(ids[out], x[out], v[out], rho[out])
+        k = len(out_ids)
         total = len(self.escaped) + k
         limit = self.scene.stop.escaped_fraction * self.n_fluid
         if total > limit:
-            esc = x[out][:, :d].astype(float)
+            esc = out_x[:, :d].astype(float)
             box = np.round(esc.min(axis=0), 5).tolist(), np.round(esc.max(axis=0), 5).tolist()
-            sample = "; ".join(f"{i}: {np.round(p, 5).tolist()}" for i, p in list(zip(ids[out], esc, strict=True))[:3])
+            sample = "; ".join(f"{i}: {np.round(p, 5).tolist()}" for i, p in list(zip(out_ids, esc, strict=True))[:3])
             raise SimulationError(
                 f"fluid left the domain {where}: {total} particle(s) outside domain {lo.tolist()}..{hi.tolist()}, "
                 f"more than stop.escaped_fraction = {self.scene.stop.escaped_fraction:g} of the fluid "
                 f"({limit:.4g} particles; the latest {k} in the box {box[0]}..{box[1]}; first ids and positions "
                 f"{sample}); likely cause: a wall missing or too thin, the domain too small for the flow, or {cause}"
             )
-        for pid, xi, vi, ri in zip(ids[out], x[out], v[out], rho[out], strict=True):
+        for pid, xi, vi, ri in zip(out_ids, out_x, out_v, out_rho, strict=True):
             self.escaped.append((float(self.time), int(pid), *xi[:d].tolist(), *vi[:d].tolist(), float(ri)))
         n = self.scheme.n_active
         keep = np.flatnonzero(~out)
@@ -345,14 +361,17 @@ class Simulation:
             host = arr.numpy()
             host[:n] = host[:n][order]
             arr.assign(host)
-        self.scheme.set_active(n - k)
-        print(
-            f"warning: {where} {k} fluid particle(s) left the domain and were removed ({total} so far, "
+        self.scheme.set_active(len(keep))
+        self._warn(
+            f"{where} {k} fluid particle(s) left the domain and were removed ({total} so far, "
             f"{total / self.n_fluid:.2g} of the fluid; the run stops above stop.escaped_fraction = "
-            f"{self.scene.stop.escaped_fraction:g})",
-            file=sys.stderr,
-            flush=True,
+            f"{self.scene.stop.escaped_fraction:g})"
         )
+
+    def _warn(self, message: str):
+        """Prints a warning on standard error (rank 0 only, in a decomposed run)."""
+        if self.is_root:
+            print(f"warning: {message}", file=sys.stderr, flush=True)
 
     def _fail_dt(self, dt):
         raise SimulationError(

@@ -73,7 +73,7 @@ class Symplectic:
                 device=s.device,
             )
         with s.timer("forces"):
-            s.rates(mid.rec)
+            s.rates(mid.rec, 1)
         with s.timer("integrate"):
             wp.launch(
                 kw.correct_full_step,
@@ -154,6 +154,8 @@ class Wcsph(Scheme):
         self.wall_velocity = wp.zeros(n if self.adami else 1, dtype=wp.vec3, device=dev)
         self._rates_in = kw.RatesInputs()
         self._rates_in.wall_velocity = self.wall_velocity
+        # Per rates evaluation of a step (symplectic: t, t + dt/2), where rates are needed along own_axis.
+        self.needed = [(-1.0e30, 1.0e30)] * 2
         self._rates_out = kw.RatesOutputs()
         self._rates_out.dvdt, self._rates_out.drhodt, self._rates_out.dt = self.dvdt, self.drhodt, self._dt_bound
         self._density_in = kw.DensityInputs()
@@ -167,6 +169,31 @@ class Wcsph(Scheme):
         self._shift_in = kcorr.ShiftInputs()
         self._wall_force = None  # allocated on the first force probe sample
         self._shift_out = kcorr.ShiftOutputs()
+
+    @staticmethod
+    def halo_depth_of(scene) -> int:
+        """Chained passes over neighbours in one step of ``scene``: how many supports away the particles are
+        that an update depends on (the halo of a decomposed run). Each rates evaluation chains the summation
+        density and the Adami wall pass before it, symplectic evaluates twice, and a summation step ends with
+        the density of the new positions."""
+        cfg = scene.solver
+        summation = cfg.density_model == "summation"
+        per_rates = 1 + int(cfg.boundary_model == "adami") + int(summation)
+        return per_rates * (2 if cfg.integrator == "symplectic" else 1) + int(summation)
+
+    def restrict(self, lower: float, upper: float, margin: float):
+        """Computes rates only where the step of a particle in [lower, upper) along ``consts.own_axis`` depends
+        on them (a rank of a decomposed run): each evaluation's region is widened by one support for every pass
+        over neighbours that follows it in the step, and by ``margin`` [m] for the particles' motion."""
+        cfg = self.scene.solver
+        per_rates = 1 + int(self.adami) + int(self.summation)
+        evaluations = 2 if cfg.integrator == "symplectic" else 1
+        support = self.model.support
+        self.needed = []
+        for e in range(2):
+            after = max(evaluations - 1 - e, 0) * per_rates + int(self.summation)
+            widen = after * support + margin
+            self.needed.append((float(lower - widen), float(upper + widen)))
 
     @property
     def nbytes(self) -> int:
@@ -246,8 +273,10 @@ class Wcsph(Scheme):
             kw.set_density, self.n_active, inputs=[self.consts, self.drhodt, rec.x_rho, rec.v_p], device=self.device
         )
 
-    def rates(self, rec: kc.Records):
-        """Density (summation), walls (Adami) and the rates pass: dv/dt, drho/dt and the stable dt bound."""
+    def rates(self, rec: kc.Records, evaluation: int = 0):
+        """Density (summation), walls (Adami) and the rates pass: dv/dt, drho/dt and the stable dt bound;
+        ``evaluation``: which of the step's rates evaluations this is (0, or 1 for the symplectic half step)."""
+        self._rates_in.needed_min, self._rates_in.needed_max = self.needed[evaluation]
         self.complete(rec)
         kn.launch(
             self.rates_pass, self.cells, self.reach, self.consts, rec, self._rates_in, self._rates_out, self.device

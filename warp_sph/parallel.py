@@ -1,0 +1,502 @@
+"""Runs over several ranks: one scene cut into slabs of cells along one axis, one slab per MPI rank.
+
+``mpiexec -n R python -m warp_sph scene.yaml`` runs R ranks; without mpiexec nothing here is imported. Each
+rank builds the same model, owns the particles whose position lies in its slab, and holds copies of the
+other ranks' particles within the halo width of its slab (the *halo*). Its scheme steps owned and halo
+particles alike, with no communication inside ``Scheme.step``; between steps:
+
+ownership   After a step a particle belongs to the rank whose slab holds its new position. That rank
+            already holds it: owned, or a halo copy whose values it computed exactly as the owner did
+            (the halo is wider than what a step's update depends on by more than a step's displacement),
+            so no particle is sent on migration; a checked total count catches any that went missing.
+halo        Each rank sends every rank the copies of its owned particles within that rank's halo width
+            (and their periodic images along a periodic cut axis); last step's copies are dropped.
+time step   The minimum over the ranks (allreduce); each rank's bound comes from the particles in its slab
+            only (``SphConstants.own_min``/``own_max``), so halo copies neither repeat nor distort it.
+balance     Cuts are planes of the cell grid, placed so each slab carries an equal share of the weighted
+            particle count (fluid 1, boundary ``BOUNDARY_WEIGHT``: what a wall particle costs in the passes).
+            Every ``REBALANCE_EVERY`` steps, when the heaviest slab carries more than ``IMBALANCE`` times the
+            mean, the cuts move and particles migrate to their new owners.
+checks      Counts are reduced over the ranks, so every rank stops together with one message.
+output      Gathered: rank 0 writes frames, probes, run.json and checkpoints exactly as one rank would, so a
+            run can be resumed on any number of ranks.
+
+The halo width is ``depth`` supports plus half a support, where ``Scheme.halo_depth`` counts the chained
+passes over neighbours in one step (each widens what an owned particle's update depends on by one
+support), and half a support bounds how far a particle moves in a step at Mach < 1.
+
+Communication is host-staged mpi4py (pickled NumPy arrays); a GPU rank copies its particles to the host
+for the exchange.
+"""
+
+import dataclasses
+import math
+import time as _time
+
+import numpy as np
+
+from warp_sph import registry
+from warp_sph.mpi import _op, world
+from warp_sph.scene import SceneError
+from warp_sph.simulation import Simulation
+
+BOUNDARY_WEIGHT = 0.15  # a boundary particle's cost over a fluid one's: 0.13 fitted on dam_break_3d, 2 CPU ranks
+REBALANCE_EVERY = 25  # steps between two balance checks
+IMBALANCE = 1.1  # heaviest slab / mean weight above which the cuts move
+HALO_MARGIN = 0.125  # supports added to the halo for a step's displacement (at Mach 0.1 a step moves 0.01)
+
+
+@dataclasses.dataclass
+class Slabs:
+    """The cut of the domain into one slab per rank along ``axis``.
+
+    Attributes:
+        axis: The cut axis (0, 1, 2).
+        origin: Coordinate of the first candidate plane [m] (a plane of the cell grid).
+        width: Spacing of the candidate planes: one support radius [m].
+        planes: Number of plane intervals the cut may use.
+        cuts: (ranks - 1,) float32 interior cut coordinates [m], increasing; slab r is [cuts[r-1], cuts[r]).
+        halo: Halo width [m].
+        period: Period along the axis (a periodic cut axis) or 0 [m].
+    """
+
+    axis: int
+    origin: float
+    width: float
+    planes: int
+    cuts: np.ndarray
+    halo: float
+    period: float = 0.0
+
+    @property
+    def ranks(self) -> int:
+        return len(self.cuts) + 1
+
+    def edges(self) -> np.ndarray:
+        """(ranks + 1,) slab ends [m]: +-1e30 at the two open ends, the period's ends along a periodic axis."""
+        lo, hi = (self.origin, self.origin + self.period) if self.period > 0 else (-1.0e30, 1.0e30)
+        return np.concatenate([[lo], self.cuts.astype(np.float64), [hi]])
+
+    def wrap(self, coord: np.ndarray) -> np.ndarray:
+        """Coordinates along the axis moved into one period (unchanged for a non-periodic axis)."""
+        if self.period <= 0:
+            return coord
+        p = np.float32(self.period)
+        return (coord - p * np.floor((coord - np.float32(self.origin)) / p)).astype(np.float32)
+
+    def owner(self, coord: np.ndarray) -> np.ndarray:
+        """The rank owning each (wrapped, float32) coordinate; compared in float32 exactly as the device's
+        ``owns`` compares."""
+        return np.searchsorted(self.cuts, np.asarray(coord, dtype=np.float32), side="right")
+
+    def halo_images(self, coord: np.ndarray, rank: int):
+        """Yields ``(target, shift, mask)``: the particles at (wrapped) ``coord`` of ``rank``'s slab whose image
+        ``coord + shift`` lies within the halo of ``target``'s slab."""
+        edges = self.edges()
+        shifts = (0.0, -self.period, self.period) if self.period > 0 else (0.0,)
+        for target in range(self.ranks):
+            lo, hi = edges[target] - self.halo, edges[target + 1] + self.halo
+            for shift in shifts:
+                if target == rank and shift == 0.0:
+                    continue
+                c = coord.astype(np.float64) + shift
+                mask = (c >= lo) & (c < hi)
+                if mask.any():
+                    yield target, shift, mask
+
+    def weights_per_plane(self, coord: np.ndarray, fluid: np.ndarray) -> np.ndarray:
+        """(planes,) weighted particle count per plane interval (fluid 1, boundary ``BOUNDARY_WEIGHT``)."""
+        k = np.clip(np.floor((np.asarray(coord, np.float64) - self.origin) / self.width), 0, self.planes - 1)
+        w = np.where(fluid, 1.0, BOUNDARY_WEIGHT)
+        return np.bincount(k.astype(np.int64), weights=w, minlength=self.planes)
+
+    def balance(self, weights: np.ndarray) -> np.ndarray:
+        """Cuts (float32) that split the plane intervals' ``weights`` into ``ranks`` equal shares, each slab at
+        least one interval."""
+        n = self.ranks
+        cum = np.cumsum(weights)
+        total = cum[-1]
+        cuts = []
+        last = 0
+        for r in range(1, n):
+            k = int(np.searchsorted(cum, total * r / n, side="left")) + 1  # intervals [0, k) left of the cut
+            k = min(max(k, last + 1), self.planes - (n - r))
+            cuts.append(k)
+            last = k
+        return np.float32(self.origin + self.width * np.array(cuts, dtype=np.float64))
+
+    def loads(self, weights: np.ndarray) -> np.ndarray:
+        """(ranks,) weight each slab carries under the current cuts."""
+        k = np.round((self.cuts.astype(np.float64) - self.origin) / self.width).astype(np.int64)
+        return np.add.reduceat(weights, np.concatenate([[0], k])) if len(weights) else np.zeros(self.ranks)
+
+
+def decompose(model, scene, ranks: int, depth: int) -> Slabs:
+    """Slabs of ``model``'s particles for ``ranks`` ranks, balanced by weighted count: cut along the longest
+    non-periodic axis of the domain (a periodic one only when every axis is periodic).
+
+    Raises:
+        SceneError: more ranks than the axis has cell slabs, or moving walls across a periodic cut axis.
+    """
+    d = model.dimensions
+    span = model.domain_max[:d] - model.domain_min[:d]
+    period = model.period if model.period is not None else np.zeros(3)
+    closed = [a for a in range(d) if period[a] <= 0]
+    axes = closed or list(range(d))
+    axis = max(axes, key=lambda a: span[a])
+    support = model.support
+    if period[axis] > 0:
+        if any(b.motion is not None for b in scene.boundaries):
+            raise SceneError(
+                "mpiexec -n",
+                "moving walls in a domain periodic along every axis cannot be cut across ranks; run on one rank",
+                scene.source,
+            )
+        origin, length = float(model.domain_min[axis]), float(period[axis])
+        planes = int(math.floor(length / support))
+    else:
+        lower = min(float(model.x[:, axis].min()), float(model.domain_min[axis]))
+        upper = max(float(model.x[:, axis].max()), float(model.domain_max[axis]))
+        if model.swept is not None:
+            lower, upper = min(lower, float(model.swept[0][axis])), max(upper, float(model.swept[1][axis]))
+        origin = lower - support  # the cell grid's own origin
+        planes = int(math.ceil((upper + support - origin) / support))
+    if planes < ranks:
+        raise SceneError(
+            "mpiexec -n",
+            f"{ranks} ranks, but the domain has only {planes} cell slabs of one support ({support:g} m) along "
+            f"{'xyz'[axis]}: run at most {planes} ranks",
+            scene.source,
+        )
+    halo = (depth + HALO_MARGIN) * support
+    slabs = Slabs(axis, origin, support, planes, np.zeros(ranks - 1, np.float32), halo, float(period[axis]))
+    coord = slabs.wrap(model.x[:, axis].astype(np.float32))
+    fluid = np.arange(model.n) < model.n_fluid
+    slabs.cuts = slabs.balance(slabs.weights_per_plane(coord, fluid))
+    return slabs
+
+
+class DistributedSimulation(Simulation):
+    """A :class:`~warp_sph.simulation.Simulation` of one rank of a decomposed run (see the module docstring).
+
+    Every rank calls the same methods in the same order: stepping, checks and reading (``fluid``,
+    ``boundary``, ``wall_forces``, ``checkpoint_arrays``) are collective. Reading returns the gathered
+    particles on rank 0 and None elsewhere.
+
+    Args:
+        scene: As for :class:`Simulation`.
+        device: This rank's device (see :func:`rank_device`).
+        comm: The MPI communicator (default: the world).
+
+    Attributes:
+        slabs: The :class:`Slabs` in force.
+        exchange_seconds: Wall time spent exchanging between steps [s].
+        compute_seconds: Wall time spent in the steps themselves [s].
+        halo_total: Sum over steps of this rank's halo particles (mean = halo_total / exchanges).
+        exchanges: Exchanges done.
+        rebalances: Times the cuts moved.
+    """
+
+    def __init__(self, scene, device=None, comm=None):
+        self.comm = comm if comm is not None else world()
+        self.rank, self.size = self.comm.rank, self.comm.size
+        self.exchange_seconds = self.compute_seconds = 0.0
+        self.halo_total = self.exchanges = self.rebalances = 0
+        self.n_halo = 0
+        super().__init__(scene, device)
+
+    # --- set-up --------------------------------------------------------------------------------------
+    @property
+    def is_root(self) -> bool:
+        return self.rank == 0
+
+    def _new_scheme(self, particles: int = None):
+        cls = registry.resolve(registry.SCHEMES, self.scene.solver.scheme)
+        if not hasattr(cls, "halo_depth_of"):
+            raise SceneError(
+                "solver.scheme", f"{self.scene.solver.scheme!r} cannot run on several ranks", self.scene.source
+            )
+        if not hasattr(self, "slabs"):
+            self.slabs = decompose(self.model, self.scene, self.size, cls.halo_depth_of(self.scene))
+        s = self.slabs
+        model = self.model
+        if s.period > 0:  # the local grid is open along the cut: images come as halo copies
+            period = model.period.copy()
+            period[s.axis] = 0.0
+            model = dataclasses.replace(model, period=period)
+        if particles is None:
+            particles = len(self._local_rows(self.model.x, np.arange(self.model.n))[0])
+        capacity = int(1.25 * particles) + 256
+        edges = s.edges()
+        lower, upper = _reach(self.model)
+        lower[s.axis] = max(lower[s.axis], edges[self.rank] - s.halo) if s.period <= 0 else edges[self.rank] - s.halo
+        upper[s.axis] = (
+            min(upper[s.axis], edges[self.rank + 1] + s.halo) if s.period <= 0 else (edges[self.rank + 1] + s.halo)
+        )
+        scheme = cls(model, self.scene, self.device, capacity=capacity, bounds=(lower, upper))
+        c = scheme.consts
+        c.own_axis = s.axis
+        c.own_min = float(np.float32(edges[self.rank])) if self.rank > 0 or s.period > 0 else -1.0e30
+        c.own_max = float(np.float32(edges[self.rank + 1])) if self.rank < self.size - 1 or s.period > 0 else 1.0e30
+        if hasattr(scheme, "restrict"):  # no work on halo copies whose values no owned particle needs
+            scheme.restrict(c.own_min, c.own_max, HALO_MARGIN * self.model.support)
+        return scheme
+
+    def _rebuild(self, particles: int):
+        """A new scheme (and state) for the current cuts, holding at least ``particles``; the step count goes on."""
+        steps = self.scheme.steps_taken
+        self.scheme = self._new_scheme(particles)
+        self.scheme.steps_taken = steps
+        self.state = self.scheme.new_state()
+
+    def _local_rows(self, x: np.ndarray, ids: np.ndarray):
+        """Of all particles (every rank's, e.g. the model's), the rows this rank holds: ``(rows, shifts)``,
+        owned first, then halo images with their shift along the cut axis [m]."""
+        s = self.slabs
+        coord = s.wrap(x[:, s.axis].astype(np.float32))
+        owner = s.owner(coord)
+        rows, shifts = [np.flatnonzero(owner == self.rank)], [np.zeros(0)]
+        shifts[0] = np.zeros(len(rows[0]))
+        for r in range(self.size):
+            mine = np.flatnonzero(owner == r)
+            for target, shift, mask in s.halo_images(coord[mine], r):
+                if target == self.rank:
+                    rows.append(mine[mask])
+                    shifts.append(np.full(int(mask.sum()), shift))
+        return np.concatenate(rows), np.concatenate(shifts)
+
+    def _upload_initial(self):
+        self._upload_rows(self.model.x, self.model.v, self.model.rho, np.arange(self.model.n), None)
+
+    def _restore(self, arrays: dict, n_active: int):
+        n = n_active
+        x = arrays["x"][:n]
+        previous = (arrays["v_prev"][:n], arrays["rho_prev"][:n]) if "v_prev" in arrays else None
+        # Balance the cuts for the particles as they are now, then take this rank's.
+        s = self.slabs
+        coord = s.wrap(x[:, s.axis].astype(np.float32))
+        s.cuts = s.balance(s.weights_per_plane(coord, arrays["ids"][:n] < self.n_fluid))
+        rows, _ = self._local_rows(x, arrays["ids"][:n])
+        self._rebuild(len(rows))
+        self._upload_rows(x, arrays["v"][:n], arrays["rho"][:n], arrays["ids"][:n], previous)
+
+    def _upload_rows(self, x, v, rho, ids, previous):
+        """Uploads this rank's rows (owned and halo images) of the global arrays."""
+        rows, shifts = self._local_rows(x, ids)
+        x_local = x[rows].astype(np.float32)
+        s = self.slabs
+        x_local[:, s.axis] = s.wrap(x_local[:, s.axis]) + shifts.astype(np.float32)
+        prev = (previous[0][rows], previous[1][rows]) if previous is not None else None
+        n = len(rows)
+        self._upload({"x": x_local, "v": v[rows], "rho": rho[rows], "ids": ids[rows]}, prev, n)
+        self.n_halo = n - int(np.sum(self.slabs.owner(s.wrap(x_local[:, s.axis])) == self.rank))
+
+    def _upload(self, host: dict, previous, n: int):
+        if n > self.scheme.n:
+            self._rebuild(n)
+        st = self.state
+        for name, arr in (("x", st.x), ("v", st.v), ("rho", st.rho), ("ids", st.ids)):
+            arr[:n].assign(np.ascontiguousarray(host[name]))
+        if st.v_prev is not None:
+            vp, rp = previous if previous is not None else (host["v"], host["rho"])
+            st.v_prev[:n].assign(np.ascontiguousarray(vp, dtype=np.float32))
+            st.rho_prev[:n].assign(np.ascontiguousarray(rp, dtype=np.float32))
+        self.scheme.set_active(n)
+
+    # --- between steps -------------------------------------------------------------------------------
+    def _host(self) -> dict:
+        """Host copies of the held particles' state arrays, the cut-axis coordinate wrapped into one period."""
+        n = self.scheme.n_active
+        host = {name: arr.numpy()[:n].copy() for name, arr in self.state.arrays().items()}
+        s = self.slabs
+        host["x"][:, s.axis] = s.wrap(host["x"][:, s.axis])
+        return host
+
+    def _exchange(self):
+        start = _time.perf_counter()
+        s = self.slabs
+        host = self._host()
+        mine = s.owner(host["x"][:, s.axis]) == self.rank
+        owned = {k: a[mine] for k, a in host.items()}
+        fluid = owned["ids"] < self.n_fluid
+        if self.steps > 0 and self.steps % REBALANCE_EVERY == 0:
+            weights = self._allreduce(s.weights_per_plane(owned["x"][:, s.axis], fluid), "SUM")
+            loads = s.loads(weights)
+            if loads.max() > IMBALANCE * loads.mean():
+                s.cuts = s.balance(weights)
+                self.rebalances += 1
+                owned = self._migrate(owned)
+                self._rebuild(int(1.1 * len(owned["ids"])) + self.n_halo)
+        # Halo copies for every rank, periodic images shifted.
+        send = [[] for _ in range(self.size)]
+        for target, shift, mask in s.halo_images(owned["x"][:, s.axis], self.rank):
+            part = {k: a[mask] for k, a in owned.items()}
+            if shift:
+                part["x"] = part["x"].copy()
+                part["x"][:, s.axis] += np.float32(shift)
+            send[target].append(part)
+        received = self.comm.alltoall([_concat(parts, owned) for parts in send])
+        total = self.comm.allreduce(len(owned["ids"]), op=_op("SUM"))
+        expected = self.model.n - len(self.escaped)
+        if total != expected:
+            from warp_sph.simulation import SimulationError
+
+            raise SimulationError(
+                f"particles lost between ranks at t = {self.time:.6g} s, step {self.steps}: {total} owned, "
+                f"{expected} expected; a particle moved farther than the halo ({s.halo:g} m) in one step "
+                "(the flow is blowing up: lower solver.cfl)"
+            )
+        local = _concat([owned, *[r for r in received if r is not None]], owned)
+        n = len(local["ids"])
+        self.n_halo = n - len(owned["ids"])
+        previous = (local["v_prev"], local["rho_prev"]) if "v_prev" in local else None
+        self._upload(local, previous, n)
+        self.exchanges += 1
+        self.halo_total += self.n_halo
+        self.exchange_seconds += _time.perf_counter() - start
+
+    def _migrate(self, owned: dict) -> dict:
+        """Sends owned particles to their owners under new cuts; returns this rank's owned particles."""
+        dest = self.slabs.owner(owned["x"][:, self.slabs.axis])
+        send = [{k: a[dest == r] for k, a in owned.items()} for r in range(self.size)]
+        return _concat(self.comm.alltoall(send), owned)
+
+    def step(self, max_dt: float = math.inf) -> float:
+        start = _time.perf_counter()
+        exchange = self.exchange_seconds
+        dt = super().step(max_dt)
+        self.compute_seconds += _time.perf_counter() - start - (self.exchange_seconds - exchange)
+        return dt
+
+    def _allreduce(self, values: np.ndarray, op: str) -> np.ndarray:
+        """Element-wise reduction of a NumPy array over the ranks (``op``: SUM, MIN, MAX)."""
+        out = np.empty_like(values)
+        self.comm.Allreduce(np.ascontiguousarray(values), out, op=_op(op))
+        return out
+
+    def _stable_dt(self) -> float:
+        local = self.scheme.stable_dt()  # reads the device: the step's own work ends here
+        start = _time.perf_counter()
+        dt = self.comm.allreduce(local, op=_op("MIN"))
+        self.exchange_seconds += _time.perf_counter() - start  # waiting for the slowest rank counts as exchange
+        return dt
+
+    # --- checks --------------------------------------------------------------------------------------
+    def _check_counts(self) -> tuple:
+        bad, first_bad, out, first_out, speed = self.scheme.check(self.state)
+        big = self.n_fluid
+        counts = self._allreduce(np.array([bad, out], np.int64), "SUM")
+        firsts = self._allreduce(
+            np.array([first_bad if first_bad >= 0 else big, first_out if first_out >= 0 else big], np.int64), "MIN"
+        )
+        speed = self.comm.allreduce(speed, op=_op("MAX"))
+        first = [int(f) if f < big else -1 for f in firsts]
+        return int(counts[0]), first[0], int(counts[1]), first[1], speed
+
+    def _nonfinite_ids(self) -> list:
+        return sorted(set(sum(self.comm.allgather(super()._nonfinite_ids()), [])))
+
+    def _owned_rows(self, x: np.ndarray) -> np.ndarray:
+        s = self.slabs
+        return s.owner(s.wrap(x[:, s.axis].astype(np.float32))) == self.rank
+
+    def _gathered_by_id(self, ids, *arrays) -> tuple:
+        parts = self.comm.allgather((ids, *arrays))
+        joined = [np.concatenate([p[k] for p in parts]) for k in range(len(parts[0]))]
+        return super()._gathered_by_id(*joined)
+
+    # --- reading (collective; rank 0 gets the data) ----------------------------------------------------
+    def _gather_owned(self, names, keep=None) -> dict | None:
+        """Rank 0: the named state arrays of every rank's owned particles (and ``keep(ids)`` of them), by id."""
+        host = self._host()
+        sel = self._owned_rows(host["x"])
+        if keep is not None:
+            sel &= keep(host["ids"])
+        parts = self.comm.gather({k: host[k][sel] for k in names}, root=0)
+        if not self.is_root:
+            return None
+        out = {k: np.concatenate([p[k] for p in parts]) for k in names}
+        order = np.argsort(out["ids"], kind="stable")
+        return {k: a[order] for k, a in out.items()}
+
+    def _arrays(self, fluid: bool):
+        n_f = self.n_fluid
+        got = self._gather_owned(("x", "v", "rho", "ids"), (lambda i: i < n_f) if fluid else (lambda i: i >= n_f))
+        if got is None:
+            return None
+        d = self.model.dimensions
+        return {
+            "position": got["x"][:, :d],
+            "velocity": got["v"][:, :d],
+            "density": got["rho"],
+            "pressure": self.scheme.pressure(got["rho"]),
+        }
+
+    def wall_forces(self) -> tuple:
+        force = self.scheme.boundary_forces(self.state)
+        host = self._host()
+        ids = host["ids"]
+        sel = self._owned_rows(host["x"]) & (ids >= self.n_fluid)
+        parts = self.comm.gather((ids[sel], force[ids[sel] - self.n_fluid], host["x"][sel]), root=0)
+        if not self.is_root:
+            return None, None
+        f, x = np.zeros((self.n_boundary, 3)), np.zeros((self.n_boundary, 3))
+        for b, fb, xb in parts:
+            f[b - self.n_fluid], x[b - self.n_fluid] = fb, xb
+        return f, x
+
+    def checkpoint_arrays(self) -> tuple:
+        names = tuple(self.state.arrays())
+        got = self._gather_owned(names)
+        n_active = self.model.n - len(self.escaped)
+        if got is None:
+            return None, n_active
+        # The escaped particles' last states follow the active ones, as a one-rank checkpoint has them.
+        d = self.model.dimensions
+        esc = np.array(self.escaped, dtype=np.float64).reshape(len(self.escaped), 3 + 2 * d)
+        tail = {"ids": esc[:, 1].astype(np.int32), "x": np.zeros((len(esc), 3), np.float32)}
+        tail["v"] = np.zeros((len(esc), 3), np.float32)
+        tail["x"][:, :d], tail["v"][:, :d] = esc[:, 2 : 2 + d], esc[:, 2 + d : 2 + 2 * d]
+        tail["rho"] = esc[:, -1].astype(np.float32)
+        if "v_prev" in names:
+            tail["v_prev"], tail["rho_prev"] = tail["v"], tail["rho"]
+        return {k: np.concatenate([got[k], tail[k].astype(got[k].dtype)]) for k in names}, n_active
+
+    # --- reporting -----------------------------------------------------------------------------------
+    @property
+    def device_bytes(self) -> int:
+        return self.comm.allreduce(super().device_bytes, op=_op("SUM"))
+
+    def parallel_stats(self) -> dict:
+        """Per-rank numbers of the decomposition (collective): halo size, exchange and compute time, load."""
+        mine = (self.halo_total / max(self.exchanges, 1), self.exchange_seconds, self.compute_seconds)
+        rows = self.comm.allgather(mine)
+        compute = np.array([r[2] for r in rows])
+        return {
+            "ranks": self.size,
+            "cut_axis": "xyz"[self.slabs.axis],
+            "cuts": [float(c) for c in self.slabs.cuts],
+            "rebalances": self.rebalances,
+            "halo_particles_per_rank": [round(r[0], 1) for r in rows],
+            "exchange_seconds_per_rank": [round(r[1], 3) for r in rows],
+            "compute_seconds_per_rank": [round(r[2], 3) for r in rows],
+            "load_imbalance": float(compute.max() / compute.mean()) if compute.mean() > 0 else 1.0,
+        }
+
+    def summary(self) -> dict:
+        return dict(super().summary(), **self.parallel_stats())
+
+
+def _concat(parts: list, like: dict) -> dict | None:
+    """Row-wise concatenation of dicts of arrays (None for no parts; empty arrays shaped like ``like``'s)."""
+    parts = [p for p in parts if p is not None]
+    if not parts:
+        return {k: a[:0] for k, a in like.items()}
+    return {k: np.concatenate([p[k] for p in parts]) for k in like}
+
+
+def _reach(model) -> tuple:
+    from warp_sph.schemes.base import reach
+
+    lower, upper = reach(model)
+    return lower.copy(), upper.copy()
