@@ -16,7 +16,7 @@ class CellGrid:
     taken to the nearest periodic image.
 
     Attributes:
-        origin: Lower corner [m].
+        origin: Lower corner [m] of the whole domain's grid (a rank's grid is a part of it, see ``first``).
         width: Cell width per axis [m].
         inv_width: 1 / cell width per axis [1/m].
         period: Length of each periodic axis [m]; 0 for the others.
@@ -25,6 +25,9 @@ class CellGrid:
         nx: Cells along x.
         ny: Cells along y.
         nz: Cells along z (1 in 2D).
+        first: Index of this grid's first cell in the whole grid, per axis (0 unless it is a rank's part):
+            cell coordinates are taken from the whole grid's origin, so every rank bins and trims exactly as
+            one rank does.
     """
 
     origin: wp.vec3
@@ -36,6 +39,7 @@ class CellGrid:
     nx: int
     ny: int
     nz: int
+    first: wp.vec3i
 
 
 @wp.func
@@ -48,7 +52,7 @@ def wrap_cell(c: int, n: int, periodic: bool):
 
 @wp.func
 def raw_cell(g: CellGrid, a: int, x: float):
-    return int(wp.floor((x - g.origin[a]) * g.inv_width[a]))
+    return int(wp.floor((x - g.origin[a]) * g.inv_width[a])) - g.first[a]
 
 
 @wp.func
@@ -62,11 +66,11 @@ def cell_coord(g: CellGrid, x: wp.vec3):
 
 
 @wp.func
-def axis_range(origin: float, inv_width: float, n: int, period: float, x: float, r: float):
+def axis_range(origin: float, inv_width: float, n: int, period: float, x: float, r: float, first: int):
     """First and last cell layer within x +- r along one axis: unwrapped (at most one period wide) on a
     periodic axis, clamped on the others."""
-    c0 = int(wp.floor((x - r - origin) * inv_width))
-    c1 = int(wp.floor((x + r - origin) * inv_width))
+    c0 = int(wp.floor((x - r - origin) * inv_width)) - first
+    c1 = int(wp.floor((x + r - origin) * inv_width)) - first
     if period > 0.0:
         return c0, wp.min(c1, c0 + n - 1)
     return wp.clamp(c0, 0, n - 1), wp.clamp(c1, 0, n - 1)
@@ -75,8 +79,8 @@ def axis_range(origin: float, inv_width: float, n: int, period: float, x: float,
 @wp.func
 def query_range(g: CellGrid, xi: wp.vec3, r: float):
     """Cell layers (lo, hi) to search around xi."""
-    y0, y1 = axis_range(g.origin[1], g.inv_width[1], g.ny, g.period[1], xi[1], r)
-    z0, z1 = axis_range(g.origin[2], g.inv_width[2], g.nz, g.period[2], xi[2], r)
+    y0, y1 = axis_range(g.origin[1], g.inv_width[1], g.ny, g.period[1], xi[1], r, g.first[1])
+    z0, z1 = axis_range(g.origin[2], g.inv_width[2], g.nz, g.period[2], xi[2], r, g.first[2])
     return wp.vec3i(0, y0, z0), wp.vec3i(0, y1, z1)
 
 
@@ -93,10 +97,10 @@ def min_image(g: CellGrid, r: wp.vec3):
 
 
 @wp.func
-def slab_distance(origin: float, width: float, period: float, c: int, n: int, x: float):
+def slab_distance(origin: float, width: float, period: float, c: int, n: int, x: float, first: int):
     """Distance from x to cell layer c of n along one axis (0 inside). On a non-periodic axis the first and
     last layers reach to infinity, since particles beyond the grid are clamped into them."""
-    lo = origin + float(c) * width
+    lo = origin + float(c + first) * width
     hi = lo + width
     if period == 0.0:
         if c == 0:
@@ -114,14 +118,14 @@ def row_segment(g: CellGrid, cell_start: wp.array[int], xi: wp.vec3, radius: flo
     edge of the sphere give short ranges and rows beyond it none. Along a periodic x the run of cells may
     wrap around, giving a second segment; otherwise segment 1 is empty.
     """
-    dy = slab_distance(g.origin[1], g.width[1], g.period[1], cy, g.ny, xi[1])
-    dz = slab_distance(g.origin[2], g.width[2], g.period[2], cz, g.nz, xi[2])
+    dy = slab_distance(g.origin[1], g.width[1], g.period[1], cy, g.ny, xi[1], g.first[1])
+    dz = slab_distance(g.origin[2], g.width[2], g.period[2], cz, g.nz, xi[2], g.first[2])
     rem = radius * radius - dy * dy - dz * dz
     if rem < 0.0:
         return 0, 0
     ext = wp.sqrt(rem)
-    x0 = int(wp.floor((xi[0] - ext - g.origin[0]) * g.inv_width[0]))
-    x1 = int(wp.floor((xi[0] + ext - g.origin[0]) * g.inv_width[0]))
+    x0 = int(wp.floor((xi[0] - ext - g.origin[0]) * g.inv_width[0])) - g.first[0]
+    x1 = int(wp.floor((xi[0] + ext - g.origin[0]) * g.inv_width[0])) - g.first[0]
     nx = g.nx
     if g.period[0] > 0.0:
         x1 = wp.min(x1, x0 + nx - 1)
@@ -160,14 +164,14 @@ def query_range_closed(g: CellGrid, xi: wp.vec3, r: float):
 def row_cells_closed(g: CellGrid, xi: wp.vec3, radius: float, cy: int, cz: int):
     """The cells [c0, c1) of row (cy, cz) within ``radius`` of ``xi`` on a grid without periodic axes (one
     range per row, no wrap-around); (0, 0) if the row is out of reach."""
-    dy = slab_distance(g.origin[1], g.width[1], 0.0, cy, g.ny, xi[1])
-    dz = slab_distance(g.origin[2], g.width[2], 0.0, cz, g.nz, xi[2])
+    dy = slab_distance(g.origin[1], g.width[1], 0.0, cy, g.ny, xi[1], g.first[1])
+    dz = slab_distance(g.origin[2], g.width[2], 0.0, cz, g.nz, xi[2], g.first[2])
     rem = radius * radius - dy * dy - dz * dz
     if rem < 0.0:
         return 0, 0
     ext = wp.sqrt(rem)
-    x0 = wp.clamp(int(wp.floor((xi[0] - ext - g.origin[0]) * g.inv_width[0])), 0, g.nx - 1)
-    x1 = wp.clamp(int(wp.floor((xi[0] + ext - g.origin[0]) * g.inv_width[0])), 0, g.nx - 1)
+    x0 = wp.clamp(int(wp.floor((xi[0] - ext - g.origin[0]) * g.inv_width[0])) - g.first[0], 0, g.nx - 1)
+    x1 = wp.clamp(int(wp.floor((xi[0] + ext - g.origin[0]) * g.inv_width[0])) - g.first[0], 0, g.nx - 1)
     row = (cz * g.ny + cy) * g.nx
     return row + x0, row + x1 + 1
 

@@ -53,6 +53,27 @@ def bin_particles(
 
 
 @wp.kernel
+def key_by_id(ids: wp.array[int], keys_out: wp.array[int], values_out: wp.array[int]):
+    """Each particle's id (the key of the sort that comes before binning) and its index."""
+    i = wp.tid()
+    keys_out[i] = ids[i]
+    values_out[i] = i
+
+
+@wp.kernel
+def bin_in_order(
+    grid: CellGrid, x: wp.array[wp.vec3], order: wp.array[int], keys_out: wp.array[int], count_out: wp.array[int]
+):
+    """The cell id of the particle ``order[j]`` as key j (its value ``order[j]`` stays), and the count per
+    cell: binning in a given order, so the stable sort by cell keeps that order within each cell."""
+    j = wp.tid()
+    c = cell_coord(grid, x[order[j]])
+    cell = c[0] + grid.nx * (c[1] + grid.ny * c[2])
+    keys_out[j] = cell
+    wp.atomic_add(count_out, cell, 1)
+
+
+@wp.kernel
 def count_fluid(keys: wp.array[int], perm: wp.array[int], ids: wp.array[int], n_fluid: int, count_out: wp.array[int]):
     """The fluid particles (ids below ``n_fluid``) per cell, from the sorted keys and the permutation."""
     i = wp.tid()

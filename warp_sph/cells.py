@@ -33,6 +33,9 @@ class CellList:
             ``lower`` and spans one period.
         cells_per_support: Force k (1, 2 or 3) instead of choosing it by the memory budget (tests use this to
             run the neighbour loop on every grid it can get).
+        align: ``(k, origin)`` of a whole grid (its ``cells_per_support`` and ``origin``) that this one is a part
+            of (a rank's slab of a decomposed run): the same cells, taken from the same origin.
+        ids: Largest particle id + 1 (default n): the id sort's key range.
 
     Attributes:
         grid: The :class:`~warp_sph.kernels.grid.CellGrid` passed to the kernels.
@@ -43,12 +46,21 @@ class CellList:
         cells_per_support: k.
     """
 
-    def __init__(self, lower, upper, support, n, dimensions, device, period=None, cells_per_support=None):
+    def __init__(
+        self, lower, upper, support, n, dimensions, device, period=None, cells_per_support=None, align=None, ids=None
+    ):
         period = np.zeros(3) if period is None else np.asarray(period, dtype=np.float64)
         periodic = period > 0.0
         # A periodic axis spans exactly one period from `lower`; the others get a margin of one support.
         lower = np.where(periodic, np.asarray(lower, dtype=np.float64), np.asarray(lower, dtype=np.float64) - support)
         upper = np.where(periodic, lower + period, np.asarray(upper, dtype=np.float64) + support)
+        first = np.zeros(3, dtype=np.int64)
+        if align is not None:
+            # A part of another grid (a rank's slab): its cell size, its origin and planes along the closed axes.
+            cells_per_support, whole = int(align[0]), np.asarray(align[1], dtype=np.float64)
+            width = support / cells_per_support
+            first = np.where(periodic, 0, np.floor((lower - whole) / width)).astype(np.int64)
+            lower = np.where(periodic, lower, whole + first * width)
         span = upper - lower
         budget = max(_CELLS_PER_PARTICLE * n, 4096)
         for k in (3, 2, 1) if cells_per_support is None else (int(cells_per_support),):
@@ -79,12 +91,14 @@ class CellList:
         self.n_cells = n_cells
         self.cells_per_support = k
         g = CellGrid()
-        origin = lower.copy()
+        origin = lower.copy() if align is None else np.where(periodic, lower, whole)
         widths = np.where(periodic, span / np.maximum(dims, 1), width)
         if dimensions == 2:
             origin[2] = -0.5 * width
             widths[2] = width
+            first[2] = 0
         g.origin = wp.vec3(*origin.tolist())
+        g.first = wp.vec3i(*first.tolist())
         g.width = wp.vec3(*widths.tolist())
         g.inv_width = wp.vec3(*(1.0 / widths).tolist())
         g.period = wp.vec3(*np.where(periodic, period, 0.0).tolist())
@@ -101,22 +115,37 @@ class CellList:
         self.fluid_start = self._count
         self.perm = self._values[:n]
         self._end_bit = max(1, int(n_cells).bit_length())
+        self._id_bits = max(1, int(ids if ids is not None else n).bit_length())
+        self.origin = origin  # the whole grid's lower corner [m], which a rank's grid aligns to (``align``)
 
     def build(self, positions: wp.array, ids: wp.array = None, n_fluid: int = None):
         """Bins the first ``n_active`` of ``positions`` (n,) and sorts them by cell (stable, so deterministic).
 
-        With ``ids`` (n,) and ``n_fluid``, also counts the fluid particles (ids below n_fluid) of each cell, so
-        passes whose boundary particles see only fluid skip dry rows; without them every particle counts as
-        fluid (nothing is skipped).
+        With ``ids`` (n,) and ``n_fluid``, the particles of a cell are in id order (whatever order they came
+        in, so a run's sums do not depend on its history, and the ranks of a decomposed run sum exactly as one
+        rank does), and the fluid particles (ids below n_fluid) of each cell are counted, so passes whose
+        boundary particles see only fluid skip dry rows. Without them, a cell keeps the order of ``positions``
+        and every particle counts as fluid (nothing is skipped).
         """
         self._count.zero_()
-        wp.launch(
-            kn.bin_particles,
-            self.n_active,
-            inputs=[self.grid, positions],
-            outputs=[self._keys, self._values, self._count],
-            device=self.device,
-        )
+        if ids is None:
+            wp.launch(
+                kn.bin_particles,
+                self.n_active,
+                inputs=[self.grid, positions],
+                outputs=[self._keys, self._values, self._count],
+                device=self.device,
+            )
+        else:  # id order first, then the stable sort by cell keeps it within each cell
+            wp.launch(kn.key_by_id, self.n_active, inputs=[ids], outputs=[self._keys, self._values], device=self.device)
+            wp.utils.radix_sort_pairs(self._keys, self._values, self.n_active, end_bit=self._id_bits)
+            wp.launch(
+                kn.bin_in_order,
+                self.n_active,
+                inputs=[self.grid, positions, self._values],
+                outputs=[self._keys, self._count],
+                device=self.device,
+            )
         wp.utils.radix_sort_pairs(self._keys, self._values, self.n_active, end_bit=self._end_bit)
         wp.utils.array_scan(self._count, self.cell_start, inclusive=False)
         if ids is None:

@@ -233,7 +233,14 @@ class DistributedSimulation(Simulation):
         upper[s.axis] = (
             min(upper[s.axis], edges[self.rank + 1] + s.halo) if s.period <= 0 else (edges[self.rank + 1] + s.halo)
         )
-        scheme = cls(model, self.scene, self.device, capacity=capacity, bounds=(lower, upper))
+        if not hasattr(self, "_align"):  # the one-rank grid's cells, so every rank bins and sums as one rank
+            from warp_sph.cells import CellList
+
+            whole = CellList(
+                *_reach(self.model), self.model.support, self.model.n, self.model.dimensions, "cpu", period=model.period
+            )
+            self._align = (whole.cells_per_support, whole.origin)
+        scheme = cls(model, self.scene, self.device, capacity=capacity, bounds=(lower, upper), align=self._align)
         c = scheme.consts
         c.own_axis = s.axis
         c.own_min = float(np.float32(edges[self.rank])) if self.rank > 0 or s.period > 0 else -1.0e30

@@ -72,6 +72,7 @@ class Scheme(abc.ABC):
             own particles and the halo copies of its neighbours', fewer than the model's.
         bounds: ``(lower, upper)`` 3-vectors [m] that the cell grid must cover, or None for every place a
             particle of the model can reach (the domain, the walls, where moving walls go).
+        align: ``(k, origin)`` of the whole domain's cell grid, whose part a rank's grid is (None: its own).
 
     Attributes:
         consts: The device constants (:class:`~warp_sph.kernels.constants.SphConstants`).
@@ -79,13 +80,14 @@ class Scheme(abc.ABC):
         steps_taken: Steps since the start of the run (restored on resume).
     """
 
-    def __init__(self, model: Model, scene, device, capacity: int = None, bounds: tuple = None):
+    def __init__(self, model: Model, scene, device, capacity: int = None, bounds: tuple = None, align: tuple = None):
         self.model = model
         self.scene = scene
         self.device = wp.get_device(device)
         self.n = int(capacity) if capacity is not None else model.n
         self.n_active = self.n  # particles [0, n_active) take part; escaped fluid particles follow them
         self.bounds = bounds if bounds is not None else reach(model)
+        self.align = align
         self.n_fluid = model.n_fluid
         self.consts = sph_constants(model, scene.solver, scene.material.viscosity)
         self.timer = StageTimer()

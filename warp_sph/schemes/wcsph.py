@@ -124,8 +124,8 @@ class Wcsph(Scheme):
     """Weakly-compressible SPH with dynamic or Adami wall particles; symplectic or Verlet time integration;
     optional summation density and particle shifting. See :class:`~warp_sph.schemes.base.Scheme`."""
 
-    def __init__(self, model, scene, device, capacity=None, bounds=None):
-        super().__init__(model, scene, device, capacity, bounds)
+    def __init__(self, model, scene, device, capacity=None, bounds=None, align=None):
+        super().__init__(model, scene, device, capacity, bounds, align)
         cfg = scene.solver
         diffusion, viscosity, wall = scheme_options(cfg)
         self.rates_pass = kw.rates_pass(diffusion, viscosity, wall)
@@ -142,7 +142,7 @@ class Wcsph(Scheme):
         d, n, dev = model.dimensions, self.n, self.device
         # The grid spans every place a particle can reach (the domain, the walls, the walls' motion).
         period = model.period if model.period is not None else np.zeros(3)
-        self.cells = CellList(*self.bounds, model.support, n, d, dev, period=period)
+        self.cells = CellList(*self.bounds, model.support, n, d, dev, period=period, align=self.align, ids=model.n)
         self.integrator = INTEGRATORS[cfg.integrator](self)
         self.sorted = Sorted(n, dev, previous=self.integrator.needs_history)
         self.dvdt = wp.zeros(n, dtype=wp.vec3, device=dev)

@@ -1,0 +1,187 @@
+"""Domain decomposition over MPI ranks (warp_sph.parallel): the cut, the balance, and runs on 1, 2 and 3 ranks
+that must agree with one another to fp32 round-off, conserve particles and mass exactly, and resume.
+
+The runs start ``mpiexec`` as a user does; they are skipped, with the reason, where mpi4py or mpiexec is
+missing (``pip install -e '.[mpi]'`` brings both; CI installs it).
+"""
+
+import importlib.util
+import json
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import yaml
+
+from tests.conftest import CLI_ENV, SCENES
+
+MPIEXEC = shutil.which("mpiexec")
+HAVE_MPI = MPIEXEC is not None and importlib.util.find_spec("mpi4py") is not None
+needs_mpi = pytest.mark.skipif(not HAVE_MPI, reason="needs mpi4py and mpiexec: pip install -e '.[mpi]'")
+
+A = 0.05715  # the dam break's column width a [m]
+
+
+def _cli(ranks, *args, timeout=600):
+    cmd = [sys.executable, "-m", "warp_sph", *map(str, args), "--device", "cpu", "--quiet"]
+    if ranks > 1:
+        cmd = [MPIEXEC, "-n", str(ranks)] + cmd
+    return subprocess.run(cmd, capture_output=True, text=True, env=CLI_ENV, timeout=timeout)
+
+
+def _dam_break(tmp_path, spacing=A / 20, end=0.2):
+    """The shipped 2D dam break at ``spacing``, with front and mass probes, VTK frames every 0.05 s."""
+    data = yaml.safe_load((SCENES / "dam_break_2d.yaml").read_text())
+    data["particle_spacing"] = spacing
+    data["time"]["end"] = end
+    data["output"] = {"fps": 20, "formats": ["vtk"], "probe_fps": 200}
+    data["probes"] = [{"type": "front", "axis": "x"}, {"type": "mass"}]
+    path = tmp_path / "scene.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _probes(out):
+    return np.genfromtxt(out / "probes.csv", delimiter=",", names=True)
+
+
+# --- the cut (no MPI needed) -----------------------------------------------------------------------------
+
+
+def _model(spacing=A / 20):
+    from warp_sph.builder import build
+    from warp_sph.scene import load_scene
+
+    data = yaml.safe_load((SCENES / "dam_break_2d.yaml").read_text())
+    data["particle_spacing"] = spacing
+    scene = load_scene(data)
+    return scene, build(scene)
+
+
+def test_slabs_balance_the_weighted_count_on_cell_planes():
+    from warp_sph import parallel
+
+    scene, model = _model()
+    for ranks in (2, 3, 4):
+        s = parallel.decompose(model, scene, ranks, depth=2)
+        assert s.axis == 0  # x, the tank's longest axis
+        # Cuts on planes of one support from the grid's origin, increasing.
+        k = (s.cuts.astype(np.float64) - s.origin) / s.width
+        assert np.allclose(k, np.round(k), atol=1e-4) and np.all(np.diff(k) >= 1)
+        fluid = np.arange(model.n) < model.n_fluid
+        weights = s.weights_per_plane(model.x[:, 0], fluid)
+        loads = s.loads(weights)
+        assert loads.sum() == pytest.approx(weights.sum())
+        # Each slab's share is within one plane interval's weight of the mean (the cut's granularity).
+        assert np.abs(loads - loads.mean()).max() <= weights.max()
+        owner = s.owner(model.x[:, 0])
+        assert set(owner.tolist()) == set(range(ranks))
+        assert s.halo == pytest.approx((2 + parallel.HALO_MARGIN) * model.support)
+
+
+def test_halo_images_cover_every_neighbour_across_a_periodic_cut():
+    from warp_sph import parallel
+
+    s = parallel.Slabs(0, 0.0, 0.1, 10, np.float32([0.5]), halo=0.15, period=1.0)
+    coord = np.float32([0.02, 0.3, 0.49, 0.55, 0.97])
+    owner = s.owner(coord)
+    assert owner.tolist() == [0, 0, 0, 1, 1]
+    # Rank 0's particles seen by rank 1 (slab [0.5, 1.0) widened by 0.15): 0.49 directly, 0.02 as 1.02.
+    got = {(t, sh): coord[owner == 0][m].tolist() for t, sh, m in s.halo_images(coord[owner == 0], 0)}
+    assert got == {(1, 0.0): [np.float32(0.49)], (1, 1.0): [np.float32(0.02)]}
+    assert s.wrap(np.float32([1.03, -0.02])).tolist() == pytest.approx([0.03, 0.98], abs=1e-6)
+
+
+def test_more_ranks_than_cell_slabs_is_refused():
+    from warp_sph import parallel
+    from warp_sph.scene import SceneError
+
+    scene, model = _model()
+    with pytest.raises(SceneError, match=r"mpiexec -n: 1000 ranks, but the domain has only \d+ cell slabs"):
+        parallel.decompose(model, scene, 1000, depth=2)
+
+
+# --- runs on several ranks --------------------------------------------------------------------------------
+
+
+@needs_mpi
+def test_one_two_and_three_ranks_give_the_same_dam_break(tmp_path):
+    """Reference: the one-rank run. Every rank bins on the one-rank grid's own cells and sums each particle's
+    neighbours in the same (cell, id) order, so 2 and 3 ranks give the one-rank run bit for bit: every probe
+    sample (front, mass: no particle lost or doubled) and every particle of the last frame, after 0.2 s."""
+    scene = _dam_break(tmp_path)
+    runs = {}
+    for ranks in (1, 2, 3):
+        out = tmp_path / f"r{ranks}"
+        r = _cli(ranks, scene, "--out", out)
+        assert r.returncode == 0, r.stderr[-3000:]
+        runs[ranks] = out
+    one = _probes(runs[1])
+    info1 = json.loads((runs[1] / "run.json").read_text())
+    x1 = _last_frame(runs[1])
+    for ranks in (2, 3):
+        p = _probes(runs[ranks])
+        assert len(p) == len(one) and np.array_equal(p["time"], one["time"])
+        assert np.array_equal(p["front_x"], one["front_x"])  # the issue's bound: within 1e-4 a
+        assert np.array_equal(p["mass"], one["mass"])
+        info = json.loads((runs[ranks] / "run.json").read_text())
+        assert info["ranks"] == ranks and info["steps"] == info1["steps"] and info["frames"] == info1["frames"]
+        assert info["simulated_time"] == info1["simulated_time"]
+        assert np.array_equal(_last_frame(runs[ranks]), x1)
+    assert "ranks" not in info1
+
+
+def _last_frame(out):
+    """Fluid positions of the last VTK frame, in id order (the frames are written in id order)."""
+    import pyvista as pv
+
+    frames = sorted(out.glob("dam_break_2d_0*.vtp"))
+    return np.asarray(pv.read(frames[-1]).points)
+
+
+@needs_mpi
+def test_a_two_rank_run_resumes_on_two_ranks_and_on_one(tmp_path):
+    """A checkpoint of two ranks continues on two ranks or on one exactly as the uninterrupted run does."""
+    scene = _dam_break(tmp_path, end=0.15)
+    full, part = tmp_path / "full", tmp_path / "part"
+    assert _cli(2, scene, "--out", full).returncode == 0
+    r = _cli(2, scene, "--out", part, "--end-time", 0.1, "--checkpoint-every", "1f")
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert (part / "checkpoints" / "checkpoint_000002.npz").exists()
+    one = tmp_path / "one"
+    shutil.copytree(part, one)
+    for ranks, out in ((2, part), (1, one)):
+        r = _cli(ranks, "--resume", out, "--end-time", 0.15)
+        assert r.returncode == 0, r.stderr[-3000:]
+        a, b = _probes(full), _probes(out)
+        assert np.array_equal(a["time"], b["time"])
+        assert np.array_equal(a["front_x"], b["front_x"]) and np.array_equal(a["mass"], b["mass"])
+        assert np.array_equal(_last_frame(out), _last_frame(full))
+
+
+@needs_mpi
+def test_ranks_without_gpus_are_refused_before_anything_is_written(tmp_path):
+    scene = _dam_break(tmp_path)
+    out = tmp_path / "out"
+    cmd = [MPIEXEC, "-n", "2", sys.executable, "-m", "warp_sph", str(scene), "--out", str(out), "--device", "cuda"]
+    r = subprocess.run(cmd, capture_output=True, text=True, env=CLI_ENV, timeout=300)
+    assert r.returncode == 2
+    assert "each rank needs a GPU of its own" in r.stderr and r.stderr.count("error:") == 1  # rank 0 speaks
+    assert not out.exists()
+
+
+@needs_mpi
+def test_more_ranks_than_slabs_exits_2_on_rank_0(tmp_path):
+    data = yaml.safe_load(_dam_break(tmp_path, spacing=A / 5).read_text())
+    data["domain"]["max"] = [0.06, 0.06]  # a tank of about two supports each way: 5 cell slabs
+    data["boundaries"][0]["max"] = [0.06, 0.06]
+    data["fluid_blocks"][0]["max"] = [0.05, 0.05]
+    path = tmp_path / "narrow.yaml"
+    path.write_text(yaml.safe_dump(data))
+    out = tmp_path / "out"
+    r = _cli(8, path, "--out", out, timeout=300)
+    assert r.returncode == 2, r.stderr[-2000:]
+    assert "mpiexec -n: 8 ranks, but the domain has only" in r.stderr and r.stderr.count("error:") == 1
+    assert not out.exists()
