@@ -1,7 +1,7 @@
 """Strong scaling of a decomposed run over MPI ranks: one rank (the plain one-process run, the baseline) and
 R ranks of the same scene, in one run; prints a table and asserts nothing.
 
-    python benchmarks/scaling.py [--scene dam_break_3d] [--dp 0.028] [--ranks 1 2] [--steps 30] [--device cpu]
+    python benchmarks/scaling.py [--scene dam_break_3d] [--dp 0.028] [--ranks 1 2] [--steps 30] [--repeat 2]
 
 For each rank count it starts ``mpiexec -n R`` on this script's worker, which builds the scene (the given
 spacing), takes ``--warmup`` untimed steps (compilation), then ``--steps`` timed ones, and reports: particles,
@@ -82,6 +82,7 @@ def main(argv=None):
     p.add_argument("--steps", type=int, default=30)
     p.add_argument("--warmup", type=int, default=3)
     p.add_argument("--device", default="cpu")
+    p.add_argument("--repeat", type=int, default=2, help="runs per rank count, alternated; the fastest is kept")
     p.add_argument("--json", help="also write the rows as JSON to this file")
     p.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = p.parse_args(argv)
@@ -90,8 +91,8 @@ def main(argv=None):
     if args.worker:
         return worker(args)
     mpiexec = shutil.which("mpiexec")
-    rows = []
-    for r in args.ranks:
+    best = {}
+    for r in [r for _ in range(args.repeat) for r in args.ranks]:  # alternated, so drifts hit every count
         cmd = [sys.executable, __file__, "--worker", "--scene", args.scene, "--steps", str(args.steps)]
         cmd += ["--warmup", str(args.warmup), "--device", args.device] + (["--dp", str(args.dp)] if args.dp else [])
         if r > 1:
@@ -104,11 +105,17 @@ def main(argv=None):
         if out.returncode != 0 or not line:
             print(f"{r} ranks failed (exit {out.returncode}):\n{out.stdout[-2000:]}\n{out.stderr[-2000:]}")
             continue
-        rows.append(json.loads(line[0][7:]))
+        row = json.loads(line[0][7:])
+        if r not in best or row["s_per_step"] < best[r]["s_per_step"]:
+            best[r] = row
+    rows = [best[r] for r in args.ranks if r in best]
     if not rows:
         return 1
     base = rows[0]["s_per_step"] if rows[0]["ranks"] == 1 else None
-    print(f"\n{args.scene} (dp = {args.dp or 'as shipped'} m) on {args.device}, {args.steps} timed steps")
+    print(
+        f"\n{args.scene} (dp = {args.dp or 'as shipped'} m) on {args.device}, {args.steps} timed steps, fastest of "
+        f"{args.repeat} alternated runs per rank count"
+    )
     head = "ranks  fluid  boundary  s/step  particle-steps/s  fluid-steps/s  speed-up  halo/rank  exchange  imbalance"
     print(head)
     for row in rows:

@@ -299,22 +299,35 @@ class DistributedSimulation(Simulation):
         self.n_halo = n - int(np.sum(self.slabs.owner(s.wrap(x_local[:, s.axis])) == self.rank))
 
     def _upload(self, host: dict, previous, n: int):
+        """Puts ``n`` rows of host arrays (x, v, rho, ids; the Verlet history ``previous`` or v, rho) into the
+        state."""
+        part = dict(host)
+        if self.state.v_prev is not None:
+            part["v_prev"], part["rho_prev"] = previous if previous is not None else (host["v"], host["rho"])
+        self._upload_parts([part], n)
+
+    def _upload_parts(self, parts: list, n: int):
+        """Puts the rows of ``parts`` (dicts of the state's host arrays), one after another, into the state,
+        which then holds those ``n`` particles (a larger scheme is built first if they do not fit)."""
         if n > self.scheme.n:
             self._rebuild(n)
-        st = self.state
-        for name, arr in (("x", st.x), ("v", st.v), ("rho", st.rho), ("ids", st.ids)):
-            arr[:n].assign(np.ascontiguousarray(host[name]))
-        if st.v_prev is not None:
-            vp, rp = previous if previous is not None else (host["v"], host["rho"])
-            st.v_prev[:n].assign(np.ascontiguousarray(vp, dtype=np.float32))
-            st.rho_prev[:n].assign(np.ascontiguousarray(rp, dtype=np.float32))
+        offset = 0
+        for part in parts:
+            m = len(part["ids"])
+            for name, arr in self.state.arrays().items():
+                dtype = np.int32 if name == "ids" else np.float32
+                arr[offset : offset + m].assign(np.ascontiguousarray(part[name], dtype=dtype))
+            offset += m
         self.scheme.set_active(n)
 
     # --- between steps -------------------------------------------------------------------------------
-    def _host(self) -> dict:
-        """Host copies of the held particles' state arrays, the cut-axis coordinate wrapped into one period."""
+    def _host(self, copy: bool = True) -> dict:
+        """The held particles' state arrays on the host, the cut-axis coordinate wrapped into one period;
+        without ``copy``, on the CPU they are the state's own memory (read them before writing the state)."""
         n = self.scheme.n_active
-        host = {name: arr.numpy()[:n].copy() for name, arr in self.state.arrays().items()}
+        host = {name: arr.numpy()[:n] for name, arr in self.state.arrays().items()}
+        if copy:
+            host = {name: a.copy() for name, a in host.items()}
         s = self.slabs
         host["x"][:, s.axis] = s.wrap(host["x"][:, s.axis])
         return host
@@ -322,7 +335,7 @@ class DistributedSimulation(Simulation):
     def _exchange(self):
         start = _time.perf_counter()
         s = self.slabs
-        host = self._host()
+        host = self._host(copy=False)  # read into `owned` before the state is written
         mine = s.owner(host["x"][:, s.axis]) == self.rank
         owned = {k: a[mine] for k, a in host.items()}
         fluid = owned["ids"] < self.n_fluid
@@ -353,11 +366,10 @@ class DistributedSimulation(Simulation):
                 f"{expected} expected; a particle moved farther than the halo ({s.halo:g} m) in one step "
                 "(the flow is blowing up: lower solver.cfl)"
             )
-        local = _concat([owned, *[r for r in received if r is not None]], owned)
-        n = len(local["ids"])
+        parts = [owned, *[r for r in received if r is not None and len(r["ids"])]]
+        n = sum(len(part["ids"]) for part in parts)
         self.n_halo = n - len(owned["ids"])
-        previous = (local["v_prev"], local["rho_prev"]) if "v_prev" in local else None
-        self._upload(local, previous, n)
+        self._upload_parts(parts, n)
         self.exchanges += 1
         self.halo_total += self.n_halo
         self.exchange_seconds += _time.perf_counter() - start
