@@ -214,3 +214,22 @@ def test_force_probe_needs_a_named_body():
     data["boundaries"][2]["name"] = "left"
     with pytest.raises(ValueError, match=r"boundaries\[2\].name: 'left' is already the name of boundaries\[1\]"):
         load_scene(data)
+
+
+def test_height_follows_the_surface_between_samples():
+    """Still water lifted by delta = 0.05 ... 0.95 dp (its particles moved up, nothing stepped): the gauge's
+    height rises by delta. The line is sampled every dp/4, so without interpolating the 1/2 crossing it would
+    move in steps of dp/4 (errors up to 0.25 dp); measured with it: within 0.001 dp. Bound 0.002 dp."""
+    sim = Simulation(_tank([{"type": "height", "position": [0.1, 0.0]}], [{"min": [0.0, 0.0], "max": [0.2, 0.1]}]))
+    x0 = sim.state.x.numpy().copy()
+    fluid = sim.state.ids.numpy() < sim.n_fluid
+    probes = Probes(sim)
+    (base,) = probes.sample()
+    errors = []
+    for delta in np.arange(0.05, 1.0, 0.1) * DP:
+        x = x0.copy()
+        x[fluid, 1] += delta
+        sim.state.x.assign(x)
+        (height,) = probes.sample()
+        errors.append(abs(height - base - delta) / DP)
+    assert max(errors) < 0.002, errors

@@ -18,7 +18,8 @@ Each probe is one column (time first):
                     the floor there, i.e. the highest point of the run of the vertical line, starting at
                     most one kernel support above the floor and broken by no dry gap longer than one
                     support, where the fluid volume fraction sum_j V_j W(x - x_j) is at least 1/2 [m] (a
-                    splash above the column is not the surface)
+                    splash above the column is not the surface); sampled every dp/4 along the line, the
+                    1/2 crossing interpolated linearly between the samples either side
     force           the force and moment the fluid exerts on a named boundary ``body``: the sum over its
                     particles b of the rates pass's fluid-wall pair forces seen from the wall,
                     F = sum_b sum_f m^2 (p_f/rho_f^2 + p_b/rho_b^2 + Pi_fb) grad_f W_fb [N], and
@@ -209,7 +210,8 @@ class Probes:
         pts[:, up] = ys
         r = np.linalg.norm(pts[:, None, :] - xc[None, :, :], axis=2)
         w = _kernel_values(self.sim, r).reshape(r.shape)
-        wet = np.flatnonzero((w @ vol) >= 0.5)
+        fraction = w @ vol
+        wet = np.flatnonzero(fraction >= 0.5)
         # The column standing on the floor: its first wet point lies within one support of the floor (the
         # fraction is 1/2 at a wall face, less below it), and it goes on across dry gaps shorter than one
         # support (voids between particle layers, the thinning beside a wall); a wet run beyond a longer gap
@@ -218,7 +220,12 @@ class Probes:
             return floor
         gaps = np.flatnonzero(np.diff(ys[wet]) > m.support)
         last = wet[gaps[0]] if len(gaps) else wet[-1]
-        return float(ys[last])
+        if last + 1 >= len(ys):
+            return float(ys[last])
+        # The surface between the last wet sample and the dry one above it, where the fraction crosses 1/2
+        # (linear between the two: the samples are dp/4 apart, a step of 2.5 % of a wave 10 dp high).
+        f0, f1 = fraction[last], fraction[last + 1]
+        return float(ys[last] + (ys[last + 1] - ys[last]) * (f0 - 0.5) / (f0 - f1))
 
 
 class _Filter:
