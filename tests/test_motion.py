@@ -269,3 +269,25 @@ def test_moving_walls_are_written_with_every_frame(tmp_path):
     first, last = (pv.read(tmp_path / "out" / f).points for f in (files[0], files[-1]))
     shift = last[:, 0] - first[:, 0]
     assert np.isclose(shift.max(), 0.01, atol=1e-6) and np.isclose(shift.min(), 0.0, atol=1e-7)  # paddle; tank
+
+
+def test_moving_walls_move_in_the_usd_stage(tmp_path):
+    """USD output of a scene with a moving wall: /World/Boundary's points at each frame's time code are the walls
+    where they were then (the paddle 0.1 m/s x 0.1 s = 0.01 m on at the last frame, the tank still)."""
+    from pxr import Usd, UsdGeom
+
+    from tests.test_cli_api import _write
+    from warp_sph.cli import main
+
+    data = _tank_with({"type": "translate", "velocity": [0.1, 0.0]})
+    data["name"] = "walls_usd"
+    data["output"] = {"fps": 20, "formats": ["usd"]}
+    data["time"] = {"end": 0.1}
+    scene = _write(tmp_path, data)
+    assert main([str(scene), "--device", "cpu", "--quiet", "--out", str(tmp_path / "out")]) == 0
+    stage = Usd.Stage.Open(str(tmp_path / "out" / "walls_usd.usda"))
+    points = UsdGeom.Points(stage.GetPrimAtPath("/World/Boundary")).GetPointsAttr()
+    first, last = (np.asarray(points.Get(t)) for t in (0.0, 2.0))
+    shift = last[:, 0] - first[:, 0]
+    assert np.isclose(shift.max(), 0.01, atol=1e-6) and np.isclose(shift.min(), 0.0, atol=1e-7)
+    assert np.allclose(np.asarray(points.Get(1.0))[:, 0] - first[:, 0], shift / 2, atol=1e-6)

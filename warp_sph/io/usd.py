@@ -1,11 +1,12 @@
 """USD output of a run, streamed to disk: one small root stage plus one layer per frame (value clips).
 
 ``NAME.usda`` holds the stage metadata (time codes per second = frames per simulated second, time range,
-``metersPerUnit`` = 1, up axis against gravity: Y or Z, since USD knows no X-up), the boundary particles
-as a static ``UsdGeom.Points`` prim, and ``/World/Fluid``, a Points prim whose time samples come from the
-template value clips ``NAME_frames/fluid.NNNNNN.usdc``: frame k's layer holds ``points``, ``velocities``,
-``widths`` (the particle spacing), ``primvars:displayColor`` (speed, on a fixed scale) and the vertex
-primvars ``density`` [kg/m^3] and ``pressure`` [Pa] at time code k. A manifest layer declares the clipped
+``metersPerUnit`` = 1, up axis against gravity: Y or Z, since USD knows no X-up); the boundary particles as a
+``UsdGeom.Points`` prim ``/World/Boundary``, static, or, when walls move, with ``points`` from the value clips
+``NAME_frames/walls.NNNNNN.usdc`` (one per frame); and ``/World/Fluid``, a Points prim whose time samples come
+from the template value clips ``NAME_frames/fluid.NNNNNN.usdc``: frame k's layer holds ``points``,
+``velocities``, ``widths`` (the particle spacing), ``primvars:displayColor`` (speed, on a fixed scale) and the
+vertex primvars ``density`` [kg/m^3] and ``pressure`` [Pa] at time code k. Manifest layers declare the clipped
 attributes, so opening the stage reads only the clip it shows; memory does not grow with the frame count,
 and a stage of thousands of frames opens at once.
 """
@@ -109,6 +110,7 @@ class UsdStage:
         self._clips.SetClipTemplateStartTime(0.0)
         self._clips.SetClipManifestAssetPath(f"./{self.frames_dir.name}/manifest.usda")
         self.stage = stage
+        self._wall_clips = None  # set up by the first frame that carries moving walls
 
     def _write_manifest(self):
         layer = self._Sdf.Layer.CreateAnonymous(".usda")
@@ -119,6 +121,23 @@ class UsdStage:
             if attr.startswith("primvars:"):
                 spec.SetInfo("interpolation", "vertex")
         self._export(layer, self.frames_dir / "manifest.usda")
+        walls = self._Sdf.Layer.CreateAnonymous(".usda")
+        prim = self._Sdf.CreatePrimInLayer(walls, "/World/Boundary")
+        prim.specifier = self._Sdf.SpecifierOver
+        self._Sdf.AttributeSpec(prim, "points", self._Sdf.ValueTypeNames.Point3fArray)
+        self._export(walls, self.frames_dir / "walls_manifest.usda")
+
+    def _clip_walls(self):
+        """Makes the boundary's points come from the per-frame wall layers (walls that move)."""
+        prim = self.stage.GetPrimAtPath("/World/Boundary")
+        prim.GetAttribute("points").ClearDefault()  # a default in the root layer would win over the clips
+        clips = self._Usd.ClipsAPI(prim)
+        clips.SetClipTemplateAssetPath(f"./{self.frames_dir.name}/walls.######.usdc")
+        clips.SetClipPrimPath("/World/Boundary")
+        clips.SetClipTemplateStride(1.0)
+        clips.SetClipTemplateStartTime(0.0)
+        clips.SetClipManifestAssetPath(f"./{self.frames_dir.name}/walls_manifest.usda")
+        self._wall_clips = clips
 
     @staticmethod
     def _export(layer, path: pathlib.Path):
@@ -134,10 +153,19 @@ class UsdStage:
         b.CreateDisplayColorAttr(self._Vt.Vec3fArray([(0.6, 0.6, 0.6)]))
         b.CreateDisplayOpacityAttr(self._Vt.FloatArray([0.25]))
 
-    def write_frame(self, index: int, points, velocity, density, pressure):
-        """Writes frame ``index`` as its own layer, then points the root stage at it."""
+    def write_frame(self, index: int, points, velocity, density, pressure, walls=None):
+        """Writes frame ``index`` as its own layer (and, with ``walls``, the boundary particles' positions as
+        another), then points the root stage at it."""
         Vt, Sdf = self._Vt, self._Sdf
         t = float(index)
+        if walls is not None:
+            if self._wall_clips is None:
+                self._clip_walls()
+            layer = Sdf.Layer.CreateAnonymous(".usdc")
+            wall_stage = self._Usd.Stage.Open(layer)
+            b = self._UsdGeom.Points.Define(wall_stage, "/World/Boundary")
+            b.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(_vec3(walls)), t)
+            self._export(layer, self.frames_dir / f"walls.{index:06d}.usdc")
         n = len(points)
         layer = Sdf.Layer.CreateAnonymous(".usdc")
         stage = self._Usd.Stage.Open(layer)
@@ -163,6 +191,8 @@ class UsdStage:
         """Rewrites the small root layer for the frames written so far (atomically)."""
         end = float(max(self.last, 0))
         self._clips.SetClipTemplateEndTime(end)
+        if self._wall_clips is not None:
+            self._wall_clips.SetClipTemplateEndTime(end)
         self.stage.SetStartTimeCode(0.0)
         self.stage.SetEndTimeCode(end)
         self._export(self.stage.GetRootLayer(), self.path)
@@ -184,8 +214,14 @@ class UsdExporter(Exporter):
         self.stage.write_boundary(info.boundary["position"])
 
     def write_frame(self, time: float, fields: dict):
+        walls = fields.get("boundary")  # present when walls move
         self.stage.write_frame(
-            self.frame, fields["position"], fields["velocity"], fields["density"], fields["pressure"]
+            self.frame,
+            fields["position"],
+            fields["velocity"],
+            fields["density"],
+            fields["pressure"],
+            walls=walls["position"] if walls is not None else None,
         )
         self.frame += 1
 
