@@ -269,6 +269,7 @@ def test_moving_walls_are_written_with_every_frame(tmp_path):
     first, last = (pv.read(tmp_path / "out" / f).points for f in (files[0], files[-1]))
     shift = last[:, 0] - first[:, 0]
     assert np.isclose(shift.max(), 0.01, atol=1e-6) and np.isclose(shift.min(), 0.0, atol=1e-7)  # paddle; tank
+    _renders_the_walls_where_they_are(tmp_path / "out", first)
 
 
 def test_moving_walls_move_in_the_usd_stage(tmp_path):
@@ -291,3 +292,17 @@ def test_moving_walls_move_in_the_usd_stage(tmp_path):
     shift = last[:, 0] - first[:, 0]
     assert np.isclose(shift.max(), 0.01, atol=1e-6) and np.isclose(shift.min(), 0.0, atol=1e-7)
     assert np.allclose(np.asarray(points.Get(1.0))[:, 0] - first[:, 0], shift / 2, atol=1e-6)
+    (tmp_path / "out" / "walls_usd.pvd").unlink(missing_ok=True)
+    _renders_the_walls_where_they_are(tmp_path / "out", first)
+
+
+def _renders_the_walls_where_they_are(out, first):
+    """The renderer reads one boundary per frame, the last 0.01 m on for the paddle."""
+    import pyvista as pv
+
+    from warp_sph.render import load_mesh, read_series
+
+    _name, frames, boundary, _info = read_series(out)
+    assert isinstance(boundary, list) and len(boundary) == len(frames) == 3
+    last = np.asarray(load_mesh(pv, boundary[-1]).points)
+    assert np.isclose((last[:, 0] - first[:, 0]).max(), 0.01, atol=1e-6)

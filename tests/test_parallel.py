@@ -37,7 +37,7 @@ def _dam_break(tmp_path, spacing=A / 20, end=0.2):
     data["particle_spacing"] = spacing
     data["time"]["end"] = end
     data["output"] = {"fps": 20, "formats": ["vtk"], "probe_fps": 200}
-    data["probes"] = [{"type": "front", "axis": "x"}, {"type": "mass"}]
+    data["probes"] = [{"type": "front", "axis": "x"}, {"type": "mass"}, {"type": "force", "body": "boundary_0"}]
     path = tmp_path / "scene.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
@@ -126,6 +126,8 @@ def test_one_two_and_three_ranks_give_the_same_dam_break(tmp_path):
         assert len(p) == len(one) and np.array_equal(p["time"], one["time"])
         assert np.array_equal(p["front_x"], one["front_x"])  # the issue's bound: within 1e-4 a
         assert np.array_equal(p["mass"], one["mass"])
+        for c in ("Fx", "Fy", "Mz"):  # the fluid's force on the tank, from the ranks' own wall particles
+            assert np.array_equal(p[f"boundary_0_{c}"], one[f"boundary_0_{c}"]), c
         info = json.loads((runs[ranks] / "run.json").read_text())
         assert info["ranks"] == ranks and info["steps"] == info1["steps"] and info["frames"] == info1["frames"]
         assert info["simulated_time"] == info1["simulated_time"]

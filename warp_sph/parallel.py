@@ -452,6 +452,9 @@ class DistributedSimulation(Simulation):
         }
 
     def wall_forces(self) -> tuple:
+        # After a step the halo copies far from the slab carry values no owned particle needed; the wall
+        # forces pair owned walls with them, so fresh copies first.
+        self._exchange()
         force = self.scheme.boundary_forces(self.state)
         host = self._host()
         ids = host["ids"]

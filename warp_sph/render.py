@@ -31,7 +31,8 @@ def read_series(directory):
     """``(name, [(time, source), ...], boundary_source, run_info)`` of an output directory.
 
     Reads the ``.pvd`` series when there is one, else the USD stage (``NAME.usda``); a source is a path
-    (VTK) or a ``(stage path, time code)`` pair (USD), loaded by :func:`load_mesh`.
+    (VTK) or a ``(stage path, time code)`` pair (USD), loaded by :func:`load_mesh`. When walls move, the
+    boundary source is a list, one per frame.
     """
     directory = pathlib.Path(directory)
     pvds = sorted(directory.glob("*.pvd"))
@@ -51,6 +52,12 @@ def read_series(directory):
         raise RenderError(f"{pvd}: the series has no frames")
     name = pvd.stem
     boundary = directory / f"{name}_boundary.vtp"
+    walls = directory / f"{name}_walls.pvd"
+    if walls.exists():  # walls that move: their own series, frame for frame
+        sets = ET.parse(walls).getroot().findall("./Collection/DataSet")
+        moving = [directory / d.get("file") for d in sets]
+        if len(moving) == len(frames):
+            return name, frames, moving, info
     return name, frames, boundary if boundary.exists() else None, info
 
 
@@ -63,16 +70,25 @@ def _read_stage(path, info):
     tcps = stage.GetTimeCodesPerSecond()
     first, last = int(stage.GetStartTimeCode()), int(stage.GetEndTimeCode())
     frames = [(k / tcps, (path, k)) for k in range(first, last + 1)]
-    boundary = (path, None) if stage.GetPrimAtPath("/World/Boundary") else None
+    prim = stage.GetPrimAtPath("/World/Boundary")
+    boundary = (path, None) if prim else None
+    if prim and Usd.ClipsAPI(prim).GetClipTemplateAssetPath():  # walls that move: points per time code
+        boundary = [(path, k, "/World/Boundary") for k in range(first, last + 1)]
     return path.stem, frames, boundary, info
 
 
 def load_mesh(pv, source):
-    """A pyvista PolyData of one frame (or of the boundary) from a VTK path or a USD (stage, time) pair."""
+    """A pyvista PolyData of one frame (or of the boundary) from a VTK path, a USD (stage, time) pair (the
+    fluid at a time code; the boundary with time None), or a (stage, time, prim) triple (moving walls)."""
     if not isinstance(source, tuple):
         return pv.read(source)
     from pxr import Usd, UsdGeom
 
+    if len(source) == 3:
+        path, time, prim_path = source
+        stage = Usd.Stage.Open(str(path))  # held: a prim is valid only while its stage lives
+        prim = UsdGeom.Points(stage.GetPrimAtPath(prim_path))
+        return pv.PolyData(np.array(prim.GetPointsAttr().Get(Usd.TimeCode(time)), dtype=np.float32))
     path, time = source
     stage = Usd.Stage.Open(str(path))
     prim = UsdGeom.Points(stage.GetPrimAtPath("/World/Fluid" if time is not None else "/World/Boundary"))
@@ -232,11 +248,14 @@ def render(
     lo = min(float(v.min()) for v in values.values())
     hi = max(float(v.max()) for v in values.values())
     clim = (lo, hi if hi > lo else lo + 1.0)
-    boundary = load_mesh(pv, boundary_path) if boundary_path else None
+    moving = isinstance(boundary_path, list)
+    boundary = load_mesh(pv, boundary_path) if boundary_path and not moving else None
     paths = []
     for count, k in enumerate(picks, 1):
         time, _ = series[k]
         mesh = meshes[k]
+        if moving:
+            boundary = load_mesh(pv, boundary_path[k])
         plotter = pv.Plotter(off_screen=True, window_size=list(size))
         plotter.set_background(BACKGROUND)
         if boundary is not None:

@@ -335,7 +335,7 @@ class Wcsph(Scheme):
         )
         ids = self.sorted.ids.numpy()[: self.n_active]
         force = self._wall_force.force.numpy()[: self.n_active]
-        out = np.zeros((self.n - self.n_fluid, 3))
+        out = np.zeros((self.model.n - self.n_fluid, 3))
         wall = ids >= self.n_fluid
         out[ids[wall] - self.n_fluid] = force[wall]
         return out
