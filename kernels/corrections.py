@@ -25,10 +25,39 @@ from warp_sph.kernels.smoothing import kernel_dwdr, kernel_w
 
 @wp.struct
 class WallInputs:
-    """Attributes: body_acceleration: g + body force - the wall's acceleration [m/s^2] (walls at rest:
-    g + body force), the acceleration the fluid's pressure balances at the wall."""
+    """Attributes:
+    body_acceleration: g + body force [m/s^2], the acceleration the fluid's pressure balances at a wall at rest.
+    moving: 1 when walls move: a moving wall's own acceleration is subtracted (the arrays below are read).
+    ids: (n,) original ids of the records (cell order).
+    body: (n_boundary,) moving body of each boundary particle by id - n_fluid, -1 for walls at rest.
+    acceleration: (bodies,) linear acceleration of each moving body [m/s^2].
+    omega: (bodies,) angular velocity [rad/s].
+    alpha: (bodies,) angular acceleration [rad/s^2].
+    centre: (bodies,) where the centre of rotation is now [m].
+    """
 
     body_acceleration: wp.vec3
+    moving: int
+    ids: wp.array[int]
+    body: wp.array[int]
+    acceleration: wp.array[wp.vec3]
+    omega: wp.array[wp.vec3]
+    alpha: wp.array[wp.vec3]
+    centre: wp.array[wp.vec3]
+
+
+@wp.func
+def wall_acceleration(i: int, x: wp.vec3, consts: SphConstants, inputs: WallInputs):
+    """The rigid-body acceleration a + alpha x r + omega x (omega x r) of boundary record i at x (r from the
+    body's centre of rotation) [m/s^2]; zero for walls at rest."""
+    out = wp.vec3(0.0)
+    if inputs.moving != 0:
+        k = inputs.body[inputs.ids[i] - consts.n_fluid]
+        if k >= 0:
+            r = x - inputs.centre[k]
+            w = inputs.omega[k]
+            out = inputs.acceleration[k] + wp.cross(inputs.alpha[k], r) + wp.cross(w, wp.cross(w, r))
+    return out
 
 
 @wp.struct
@@ -95,7 +124,8 @@ def _walls_finish(
     pw = float(0.0)
     vw = wp.vec3(0.0)
     if q.sum_w > 0.0:
-        pw = wp.max(0.0, (q.sum_p + wp.dot(inputs.body_acceleration, q.sum_rho_r)) / q.sum_w)
+        g = inputs.body_acceleration - wall_acceleration(i, q.x, consts, inputs)
+        pw = wp.max(0.0, (q.sum_p + wp.dot(g, q.sum_rho_r)) / q.sum_w)
         vw = 2.0 * q.v_wall - q.sum_v / q.sum_w
     a, b = pack_records(consts, q.x, q.v_wall, tait_density(consts, pw), False)
     rec.x_rho[i] = a
@@ -104,17 +134,16 @@ def _walls_finish(
 
 
 # Generalised wall boundary (Adami, Hu & Adams 2012): boundary records from their fluid neighbours.
-# For boundary particle w with fluid neighbours f (walls at rest, so the wall acceleration is zero):
-#     p_w = max(0, (sum_f p_f W_wf + (g + f) . sum_f rho_f (x_w - x_f) W_wf) / sum_f W_wf)
+# For boundary particle w with fluid neighbours f and a_w the wall's own acceleration (zero at rest):
+#     p_w = max(0, (sum_f p_f W_wf + (g + f - a_w) . sum_f rho_f (x_w - x_f) W_wf) / sum_f W_wf)
 #     rho_w = rho0 (p_w / B + 1)^(1/7)             (the Tait equation inverted)
 #     v_w = 2 v_wall - sum_f v_f W_wf / sum_f W_wf  (no slip: the velocity mirrors the fluid's about the
 #                                                   wall's own velocity, zero for walls at rest)
-# (g + f: ``inputs.body_acceleration``, gravity and the body force). Boundary particles without fluid
-# neighbours get p_w = 0 and v_w = 0.
-# The clamp p_w >= 0 keeps walls from pulling fluid (as the dynamic boundary's rho >= rho0). Rewrites
-# boundary records' density and pressure in place (their velocity stays the wall's own; a moving wall's
-# acceleration is left out of the hydrostatic term) and
-# writes v_w; it reads fluid records only, so the launch has no race.
+# (g + f: ``inputs.body_acceleration``, gravity and the body force; a_w = a + alpha x r + omega x (omega x r)
+# of the wall's rigid motion, ``wall_acceleration``). Boundary particles without fluid neighbours get p_w = 0
+# and v_w = 0. The clamp p_w >= 0 keeps walls from pulling fluid (as the dynamic boundary's rho >= rho0).
+# Rewrites boundary records' density and pressure in place (their velocity stays the wall's own) and writes
+# v_w; it reads fluid records only, so the launch has no race.
 WALLS = NeighbourPass(
     "extrapolate_walls",
     WallInputs,

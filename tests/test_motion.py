@@ -306,3 +306,88 @@ def _renders_the_walls_where_they_are(out, first):
     assert isinstance(boundary, list) and len(boundary) == len(frames) == 3
     last = np.asarray(load_mesh(pv, boundary[-1]).points)
     assert np.isclose((last[:, 0] - first[:, 0]).max(), 0.01, atol=1e-6)
+
+
+def test_adami_walls_balance_the_moving_wall_s_own_acceleration():
+    """Adami walls in a tank with a paddle oscillating along x (sinusoid, at its largest acceleration
+    A w^2) and a plate turning about a centre (centripetal omega^2 r): the wall pressure from the pass equals
+    the brute-force p_w = max(0, (sum_f p_f W + (g - a_w) . sum_f rho_f (x_w - x_f) W) / sum_f W) with
+    a_w = a + omega x (omega x r), to fp32 round-off (measured 0.03 Pa). The acceleration term changes p_w by
+    up to 130 Pa here, so leaving it out fails by far."""
+    from warp_sph.kernels.constants import GAMMA
+
+    from warp_sph.smoothing import kernel_params, kernel_values
+
+    amplitude, period = 0.02, 0.25  # A w^2 = 12.6 m/s^2
+    scene = load_scene(
+        {
+            "dimensions": 2,
+            "particle_spacing": 0.01,
+            "gravity": [0.0, -9.81],
+            "domain": {"min": [0.0, 0.0], "max": [0.4, 0.4]},
+            "solver": {"boundary_model": "adami", "viscosity_model": "laminar", "expected_max_speed": 1.5},
+            "fluid_blocks": [  # water 0.2 m deep around the paddle and the plate
+                {"min": [0.0, 0.0], "max": [0.1, 0.2]},
+                {"min": [0.13, 0.0], "max": [0.25, 0.2]},
+                {"min": [0.25, 0.0], "max": [0.4, 0.08]},
+                {"min": [0.25, 0.11], "max": [0.4, 0.2]},
+                {"min": [0.35, 0.08], "max": [0.4, 0.11]},
+            ],
+            "boundaries": [
+                {"type": "tank", "min": [0.0, 0.0], "max": [0.4, 0.4], "open_top": True},
+                {
+                    "type": "box",
+                    "name": "paddle",
+                    "min": [0.1, 0.05],
+                    "max": [0.13, 0.25],
+                    "motion": {"type": "sinusoid", "axis": [1.0, 0.0], "amplitude": amplitude, "period": period},
+                },
+                {
+                    "type": "box",
+                    "name": "plate",
+                    "min": [0.25, 0.08],
+                    "max": [0.35, 0.11],
+                    "motion": {"type": "rotate", "centre": [0.3, 0.3], "angular_velocity": 360.0},
+                },
+            ],
+            "time": {"end": 1.0},
+            "output": {"formats": []},
+        }
+    )
+    sim = Simulation(scene, device="cpu")
+    t = period / 4  # sin(w t) = 1: the paddle's acceleration is -A w^2 along x
+    sim.motion.apply(sim.state, t, sim.scheme.n_active)
+    s = sim.scheme
+    s.sort(sim.state)
+    rec = s.sorted.rec
+    s.complete(rec)
+    a = rec.x_rho.numpy().astype(np.float64)
+    ids = s.sorted.ids.numpy()
+    x, rho = a[:, :2], np.abs(a[:, 3])
+    fluid = ids < sim.n_fluid
+    m = sim.model
+    bodies = {name: range(*m.bodies[name]) for name in ("paddle", "plate")}
+    w_ = 2 * np.pi / period
+    omega = np.radians(360.0)
+    acc = np.zeros((len(ids), 2))
+    acc[np.isin(ids, bodies["paddle"])] = [-amplitude * w_**2, 0.0]
+    plate = np.isin(ids, bodies["plate"])
+    acc[plate] = -(omega**2) * (x[plate] - [0.3, 0.3])
+    g = np.array([0.0, -9.81])
+    params = kernel_params(scene.solver.kernel, 2, m.h)
+    p_f = m.b_tait * ((rho[fluid] / m.rho0) ** GAMMA - 1.0)
+    worst, effect, hydro = 0.0, 0.0, 0.0
+    for w in np.flatnonzero(~fluid):
+        r = np.linalg.norm(x[w] - x[fluid], axis=1)
+        near = r < m.support
+        if not near.any():
+            continue
+        kw = kernel_values(params, r[near], "cpu").astype(np.float64)
+        sum_rho_r = ((rho[fluid][near] * kw)[:, None] * (x[w] - x[fluid][near])).sum(axis=0)
+        expected = max(0.0, (p_f[near] @ kw + (g - acc[w]) @ sum_rho_r) / kw.sum())
+        got = m.b_tait * ((rho[w] / m.rho0) ** GAMMA - 1.0)
+        worst = max(worst, abs(got - expected))
+        effect = max(effect, abs(acc[w] @ sum_rho_r / kw.sum()))
+        hydro = max(hydro, abs(g @ sum_rho_r / kw.sum()))
+    assert effect > 0.5 * hydro  # the walls' accelerations weigh like gravity here (130 against 198 Pa)
+    assert worst < 0.06, (worst, effect)  # [Pa]; fp32 densities near rho0 resolve about 0.01 Pa

@@ -89,6 +89,17 @@ class BodyMotion:
         self.table = read_table(sec, key, scene) if sec.type == "table" else None
         self.d = d
 
+    def acceleration(self, t: float):
+        """``(a, alpha)``: linear [m/s^2] and angular [rad/s^2] acceleration at time t, 3-vectors: the
+        sinusoid's -A w^2 sin(w tau + phase) along its axis; zero for constant velocities and rates, and for
+        tables (piecewise-linear displacement: constant velocity between rows)."""
+        s, zero = self.sec, np.zeros(3)
+        if s.type != "sinusoid" or t < self.start:
+            return zero, zero
+        u = self.axis / np.linalg.norm(self.axis)
+        w = 2.0 * math.pi / s.period
+        return -s.amplitude * w * w * math.sin(w * (t - self.start) + math.radians(s.phase)) * u, zero
+
     def at(self, t: float):
         s = self.sec
         tau = max(0.0, t - self.start)
@@ -172,6 +183,10 @@ class Motion:
         self.velocity = wp.zeros(k, dtype=wp.vec3, device=device)
         self.omega = wp.zeros(k, dtype=wp.vec3, device=device)
         self.centre = wp.zeros(k, dtype=wp.vec3, device=device)
+        # For the Adami walls' hydrostatic term: each body's accelerations and its centre of rotation now.
+        self.acceleration = wp.zeros(k, dtype=wp.vec3, device=device)
+        self.alpha = wp.zeros(k, dtype=wp.vec3, device=device)
+        self.centre_now = wp.zeros(k, dtype=wp.vec3, device=device)
 
     def apply(self, state, t: float, n_active: int) -> None:
         """Places every moving body's particles of ``state`` at time ``t`` [s] with their velocities."""
@@ -183,6 +198,10 @@ class Motion:
         self.rotation.assign(np.array([p[0] for p in parts], dtype=np.float32))
         for arr, j in ((self.displacement, 1), (self.velocity, 2), (self.omega, 3), (self.centre, 4)):
             arr.assign(np.array([p[j] for p in parts], dtype=np.float32))
+        acc = [m.acceleration(t) for _i, m in self.moving]
+        self.acceleration.assign(np.array([a[0] for a in acc], dtype=np.float32))
+        self.alpha.assign(np.array([a[1] for a in acc], dtype=np.float32))
+        self.centre_now.assign(np.array([p[4] + p[1] for p in parts], dtype=np.float32))
         wp.launch(
             km.move_walls,
             n_active,

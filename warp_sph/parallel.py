@@ -255,6 +255,8 @@ class DistributedSimulation(Simulation):
         self.scheme = self._new_scheme(particles)
         self.scheme.steps_taken = steps
         self.state = self.scheme.new_state()
+        if getattr(self, "motion", None) is not None:
+            self._attach_motion()
 
     def _local_rows(self, x: np.ndarray, ids: np.ndarray):
         """Of all particles (every rank's, e.g. the model's), the rows this rank holds: ``(rows, shifts)``,

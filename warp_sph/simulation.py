@@ -89,6 +89,7 @@ class Simulation:
             from warp_sph.motion import Motion
 
             self.motion = Motion(self.scene, self.model, self.scheme.consts, self.device)
+            self._attach_motion()
             self.motion.apply(self.state, 0.0, self.scheme.n_active)
         self.time = 0.0
         self.steps = 0
@@ -143,6 +144,11 @@ class Simulation:
         previous = (arrays["v_prev"], arrays["rho_prev"]) if "v_prev" in arrays else None
         self.state.upload(arrays["x"], arrays["v"], arrays["rho"], arrays["ids"], previous)
         self.scheme.set_active(n_active)
+
+    def _attach_motion(self):
+        """Lets the scheme see the walls' own accelerations (Adami walls), if it can."""
+        if self.motion is not None and hasattr(self.scheme, "attach_motion"):
+            self.scheme.attach_motion(self.motion)
 
     def _exchange(self):
         """Before each step, what other ranks must see of this one's particles (nothing for one rank)."""

@@ -164,11 +164,29 @@ class Wcsph(Scheme):
         self._density_out.rho = self.drhodt  # free until the rates pass that follows: scratch
         self._walls_in = kcorr.WallInputs()
         self._walls_in.body_acceleration = wp.vec3(*(model.gravity + model.body_force).tolist())
+        self._walls_in.moving = 0  # walls at rest until attach_motion
+        self._walls_in.ids = self.sorted.ids
+        none = wp.zeros(1, dtype=wp.vec3, device=dev)
+        self._walls_in.body = wp.zeros(1, dtype=int, device=dev)
+        self._walls_in.acceleration = self._walls_in.omega = self._walls_in.alpha = self._walls_in.centre = none
         self._walls_out = kcorr.WallOutputs()
         self._walls_out.wall_velocity = self.wall_velocity
         self._shift_in = kcorr.ShiftInputs()
         self._wall_force = None  # allocated on the first force probe sample
         self._shift_out = kcorr.ShiftOutputs()
+
+    def attach_motion(self, motion):
+        """Makes the Adami walls' hydrostatic term see the moving walls' own acceleration (``motion``: a
+        :class:`warp_sph.motion.Motion`, whose per-body arrays it updates at every placement)."""
+        w = self._walls_in
+        w.moving = 1
+        w.body, w.acceleration, w.omega, w.alpha, w.centre = (
+            motion.body,
+            motion.acceleration,
+            motion.omega,
+            motion.alpha,
+            motion.centre_now,
+        )
 
     @staticmethod
     def halo_depth_of(scene) -> int:
