@@ -187,3 +187,32 @@ def test_more_ranks_than_slabs_exits_2_on_rank_0(tmp_path):
     assert r.returncode == 2, r.stderr[-2000:]
     assert "mpiexec -n: 8 ranks, but the domain has only" in r.stderr and r.stderr.count("error:") == 1
     assert not out.exists()
+
+
+@needs_mpi
+def test_a_domain_periodic_along_every_axis_is_cut_across_its_period(tmp_path):
+    """The Taylor-Green box, periodic in x and y, cut along x: rank 0 sees rank 1's particles across the seam
+    as images shifted by the period. The shift rounds differently from the one-rank run's nearest image,
+    so this agrees to fp32 round-off, not bit for bit: after 0.02 s (14 steps) positions and velocities
+    within 1e-6 (measured 1.2e-7 m, 3.9e-7 m/s; a coarse vortex with shifting amplifies any 1e-7
+    perturbation to 1e-2 by 0.15 s, so longer runs compare nothing but chaos)."""
+    import pyvista as pv
+
+    data = yaml.safe_load((SCENES / "taylor_green_2d.yaml").read_text())
+    data["particle_spacing"] = 0.04
+    data["time"]["end"] = 0.02
+    data["output"] = {"fps": 50, "formats": ["vtk"]}
+    path = tmp_path / "tg.yaml"
+    path.write_text(yaml.safe_dump(data))
+    last = {}
+    for ranks in (1, 2):
+        out = tmp_path / f"r{ranks}"
+        r = _cli(ranks, path, "--out", out)
+        assert r.returncode == 0, r.stderr[-3000:]
+        frame = pv.read(sorted(out.glob("taylor_green_2d_0*.vtp"))[-1])
+        last[ranks] = (np.asarray(frame.points), np.asarray(frame["velocity"]))
+    info = json.loads((tmp_path / "r2" / "run.json").read_text())
+    assert info["cut_axis"] == "x"
+    dx = last[1][0] - last[2][0]
+    dx -= np.round(dx)  # the unit box's period
+    assert np.abs(dx).max() < 1e-6 and np.abs(last[1][1] - last[2][1]).max() < 1e-6
