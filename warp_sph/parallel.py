@@ -344,8 +344,9 @@ class DistributedSimulation(Simulation):
         if self.steps > 0 and self.steps % REBALANCE_EVERY == 0:
             weights = self._allreduce(s.weights_per_plane(owned["x"][:, s.axis], fluid), "SUM")
             loads = s.loads(weights)
-            if loads.max() > IMBALANCE * loads.mean():
-                s.cuts = s.balance(weights)
+            cuts = s.balance(weights) if loads.max() > IMBALANCE * loads.mean() else s.cuts
+            if not np.array_equal(cuts, s.cuts):  # (a cut can only move by whole planes)
+                s.cuts = cuts
                 self.rebalances += 1
                 owned = self._migrate(owned)
                 self._rebuild(int(1.1 * len(owned["ids"])) + self.n_halo)
