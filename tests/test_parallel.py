@@ -216,3 +216,28 @@ def test_a_domain_periodic_along_every_axis_is_cut_across_its_period(tmp_path):
     dx = last[1][0] - last[2][0]
     dx -= np.round(dx)  # the unit box's period
     assert np.abs(dx).max() < 1e-6 and np.abs(last[1][1] - last[2][1]).max() < 1e-6
+
+
+@needs_mpi
+def test_escaped_particles_on_two_ranks_as_on_one(tmp_path):
+    """A particle thrown out of the open tank on 2 ranks: removed once, with the same last state in
+    escaped.csv as on one rank; above stop.escaped_fraction every rank stops together (exit 1, one message,
+    no traceback, no hang)."""
+    from tests.test_options_failures import _thrown
+
+    rows = {}
+    for ranks in (1, 2):
+        scene = tmp_path / f"thrown{ranks}.yaml"
+        scene.write_text(yaml.safe_dump(_thrown(0.05)))
+        out = tmp_path / f"o{ranks}"
+        r = _cli(ranks, scene, "--out", out)
+        assert r.returncode == 0, r.stderr[-3000:]
+        assert r.stderr.count("1 fluid particle(s) left the domain and were removed") == 1
+        assert json.loads((out / "run.json").read_text())["escaped"] == 1
+        rows[ranks] = (out / "escaped.csv").read_text()
+    assert rows[1] == rows[2]
+    scene = tmp_path / "stop.yaml"
+    scene.write_text(yaml.safe_dump(_thrown(0.01)))
+    r = _cli(2, scene, "--out", tmp_path / "stop", timeout=300)
+    assert r.returncode == 1 and r.stderr.count("more than stop.escaped_fraction = 0.01") == 1, r.stderr[-3000:]
+    assert "Traceback" not in r.stderr

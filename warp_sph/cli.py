@@ -264,8 +264,8 @@ def run(scene, args) -> int:
     status, reason = 0, "finished"
     try:
         sim.run(end, on_frame=on_frame, on_sample=probes)
-    except SimulationError as err:
-        print(f"error: {err}", file=sys.stderr)
+    except SimulationError as err:  # raised on every rank alike (the checks are reduced): rank 0 says it
+        say(f"error: {err}", file=sys.stderr)
         status, reason = 1, "failed"
     except OSError as err:
         print(f"error: writing output in {out_dir} failed at t = {sim.time:.6g} s: {err}", file=sys.stderr)
