@@ -47,7 +47,7 @@ def worker(args):
     for _ in range(args.warmup):
         sim.step()
     if comm is not None:  # time the timed steps only
-        sim.exchange_seconds = sim.compute_seconds = 0.0
+        sim.reset_timers()
         comm.Barrier()
     wp.synchronize_device(sim.device)
     start = time.perf_counter()

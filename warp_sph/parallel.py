@@ -13,10 +13,11 @@ halo        Each rank sends every rank the copies of its owned particles within 
             (and their periodic images along a periodic cut axis); last step's copies are dropped.
 time step   The minimum over the ranks (allreduce); each rank's bound comes from the particles in its slab
             only (``SphConstants.own_min``/``own_max``), so halo copies neither repeat nor distort it.
-balance     Cuts are planes of the cell grid, placed so each slab carries an equal share of the weighted
-            particle count (fluid 1, boundary ``BOUNDARY_WEIGHT``: what a wall particle costs in the passes).
-            Every ``REBALANCE_EVERY`` steps, when the heaviest slab carries more than ``IMBALANCE`` times the
-            mean, the cuts move and particles migrate to their new owners.
+balance     Cuts are planes of the cell grid, placed at the start so each slab carries an equal share of the
+            weighted particle count (fluid 1, boundary ``BOUNDARY_WEIGHT``: what a wall particle costs in the
+            passes). Every ``REBALANCE_EVERY`` steps each plane's weight is scaled by the measured compute
+            seconds per weight of the rank holding it; when the costliest slab carries more than
+            ``IMBALANCE`` times the mean, the cuts move and particles migrate to their new owners.
 checks      Counts are reduced over the ranks, so every rank stops together with one message.
 output      Gathered: rank 0 writes frames, probes, run.json and checkpoints exactly as one rank would, so a
             run can be resumed on any number of ranks.
@@ -42,7 +43,7 @@ from warp_sph.simulation import Simulation
 
 BOUNDARY_WEIGHT = 0.15  # a boundary particle's cost over a fluid one's: 0.13 fitted on dam_break_3d, 2 CPU ranks
 REBALANCE_EVERY = 25  # steps between two balance checks
-IMBALANCE = 1.1  # heaviest slab / mean weight above which the cuts move
+IMBALANCE = 1.1  # costliest slab / mean cost above which the cuts move
 HALO_MARGIN = 0.125  # supports added to the halo for a step's displacement (at Mach 0.1 a step moves 0.01)
 
 
@@ -201,6 +202,7 @@ class DistributedSimulation(Simulation):
         self.comm = comm if comm is not None else world()
         self.rank, self.size = self.comm.rank, self.comm.size
         self.exchange_seconds = self.compute_seconds = 0.0
+        self._compute_mark = None  # compute_seconds at the last balance check
         self.halo_total = self.exchanges = self.rebalances = 0
         self.n_halo = 0
         super().__init__(scene, device)
@@ -342,9 +344,17 @@ class DistributedSimulation(Simulation):
         owned = {k: a[mine] for k, a in host.items()}
         fluid = owned["ids"] < self.n_fluid
         if self.steps > 0 and self.steps % REBALANCE_EVERY == 0:
-            weights = self._allreduce(s.weights_per_plane(owned["x"][:, s.axis], fluid), "SUM")
-            loads = s.loads(weights)
-            cuts = s.balance(weights) if loads.max() > IMBALANCE * loads.mean() else s.cuts
+            mine = s.weights_per_plane(owned["x"][:, s.axis], fluid)
+            # Each rank's measured seconds per unit of weight since the last check scale the weight of the
+            # planes it holds, so slabs balance on cost, not on a fixed boundary weight. (Decomposition changes
+            # no result, so measured, run-to-run varying cuts are safe.)
+            # The first window holds the kernels' compilation: it only sets the mark.
+            spent = self.compute_seconds - self._compute_mark if self._compute_mark is not None else None
+            self._compute_mark = self.compute_seconds
+            rates = np.array(self.comm.allgather(spent / max(mine.sum(), 1e-30) if spent else 1.0))
+            cost = self._allreduce(mine * rates[self.rank], "SUM")
+            loads = s.loads(cost)
+            cuts = s.balance(cost) if loads.max() > IMBALANCE * loads.mean() else s.cuts
             if not np.array_equal(cuts, s.cuts):  # (a cut can only move by whole planes)
                 s.cuts = cuts
                 self.rebalances += 1
@@ -376,6 +386,11 @@ class DistributedSimulation(Simulation):
         self.exchanges += 1
         self.halo_total += self.n_halo
         self.exchange_seconds += _time.perf_counter() - start
+
+    def reset_timers(self):
+        """Zeroes the exchange and compute timers (benchmarks: after the warm-up steps)."""
+        self.exchange_seconds = self.compute_seconds = 0.0
+        self._compute_mark = None
 
     def _migrate(self, owned: dict) -> dict:
         """Sends owned particles to their owners under new cuts; returns this rank's owned particles."""

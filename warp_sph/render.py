@@ -298,8 +298,15 @@ def render(
 
 def _set_camera(plotter, camera, dims):
     if dims == 2 and isinstance(camera, str):
+        # Orthographic, fitted to the scene's box: a long flume fills the image's width, a tall tank its height.
         plotter.view_xy()
-    elif isinstance(camera, str):
+        plotter.enable_parallel_projection()
+        plotter.reset_camera()
+        x0, x1, y0, y1, _z0, _z1 = plotter.bounds
+        width, height = plotter.window_size
+        plotter.camera.parallel_scale = 0.55 * max(y1 - y0, (x1 - x0) * height / width)
+        return
+    if isinstance(camera, str):
         {"iso": plotter.view_isometric, "side": plotter.view_xz, "top": plotter.view_xy}[camera]()
     else:
         plotter.view_vector(camera)
