@@ -241,3 +241,55 @@ def test_escaped_particles_on_two_ranks_as_on_one(tmp_path):
     r = _cli(2, scene, "--out", tmp_path / "stop", timeout=300)
     assert r.returncode == 1 and r.stderr.count("more than stop.escaped_fraction = 0.01") == 1, r.stderr[-3000:]
     assert "Traceback" not in r.stderr
+
+
+@needs_mpi
+def test_a_moving_paddle_on_two_ranks_as_on_one(tmp_path):
+    """A paddle oscillating in a flume (sinusoid, Adami walls: the wall's own acceleration in their
+    pressure), cut across by 2 ranks: fluid frames, the walls' frames and the force on the paddle are the
+    one-rank run's bit for bit over 0.1 s."""
+    import pyvista as pv
+
+    data = {
+        "name": "paddle",
+        "dimensions": 2,
+        "particle_spacing": 0.01,
+        "domain": {"min": [0.0, 0.0], "max": [1.0, 0.4]},
+        "gravity": [0.0, -9.81],
+        "solver": {"boundary_model": "adami", "viscosity_model": "laminar", "expected_max_speed": 1.5},
+        "material": {"density": 1000.0, "viscosity": 1.0e-6},
+        "fluid_blocks": [
+            {"min": [0.0, 0.0], "max": [0.3, 0.2]},
+            {"min": [0.33, 0.0], "max": [1.0, 0.2]},
+            {"min": [0.3, 0.0], "max": [0.33, 0.05]},
+        ],
+        "boundaries": [
+            {"type": "tank", "min": [0.0, 0.0], "max": [1.0, 0.4], "open_top": True},
+            {
+                "type": "box",
+                "name": "paddle",
+                "min": [0.3, 0.05],
+                "max": [0.33, 0.3],
+                "motion": {"type": "sinusoid", "axis": [1.0, 0.0], "amplitude": 0.02, "period": 0.4},
+            },
+        ],
+        "probes": [{"type": "force", "body": "paddle"}],
+        "time": {"end": 0.1},
+        "output": {"fps": 20, "formats": ["vtk"], "probe_fps": 200},
+    }
+    path = tmp_path / "paddle.yaml"
+    path.write_text(yaml.safe_dump(data))
+    got = {}
+    for ranks in (1, 2):
+        out = tmp_path / f"r{ranks}"
+        r = _cli(ranks, path, "--out", out)
+        assert r.returncode == 0, r.stderr[-3000:]
+        fluid = [np.asarray(pv.read(f).points) for f in sorted(out.glob("paddle_0*.vtp"))]
+        walls = [np.asarray(pv.read(f).points) for f in sorted(out.glob("paddle_walls_0*.vtp"))]
+        got[ranks] = (fluid, walls, _probes(out))
+    assert len(got[1][0]) == len(got[2][0]) == 3 and len(got[1][1]) == 3
+    for a, b in zip(got[1][0] + got[1][1], got[2][0] + got[2][1], strict=True):
+        assert np.array_equal(a, b)
+    for c in ("paddle_Fx", "paddle_Fy", "paddle_Mz"):
+        assert np.array_equal(got[1][2][c], got[2][2][c]), c
+    assert np.abs(got[1][2]["paddle_Fx"]).max() > 1.0  # the paddle pushes water [N/m]
