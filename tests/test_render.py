@@ -178,3 +178,18 @@ def test_mp4_movie(run_dir, tmp_path):
         == 0
     )
     assert movie.stat().st_size > 0
+
+
+def test_cut_keeps_the_particles_on_one_side():
+    """``--cut y=0.25`` keeps the points with y <= 0.25 (a cut-away view); a malformed cut is refused."""
+    import numpy as np
+    import pyvista as pv
+
+    from warp_sph.render import RenderError, _cut, parse_cut
+
+    assert parse_cut("y=0.25") == (1, 0.25) and parse_cut(None) is None
+    with pytest.raises(RenderError, match="--cut: expected AXIS=VALUE"):
+        parse_cut("w=1")
+    pts = np.array([[0.0, 0.1, 0.0], [0.0, 0.3, 0.0], [1.0, 0.25, 2.0]], dtype=np.float32)
+    kept = np.asarray(_cut(pv.PolyData(pts), (1, 0.25)).points)
+    assert kept.tolist() == [pts[0].tolist(), pts[2].tolist()]

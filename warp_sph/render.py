@@ -207,6 +207,7 @@ def render(
     frames=None,
     progress=True,
     stream=sys.stdout,
+    cut=None,
 ):
     """Renders frames of an output directory to PNG files; returns their paths.
 
@@ -220,6 +221,8 @@ def render(
         surface: Render the free surface instead of the particles.
         frames: Frame indices to render, or an ``a:b:step`` string (default: all).
         progress: Print a progress bar.
+        cut: ``(axis, value)``: show only particles (fluid and walls) with that coordinate <= value [m], a
+            cut-away that shows what the water hides (a paddle in a tank).
     """
     os.environ.setdefault("PYVISTA_OFF_SCREEN", "true")
     import pyvista as pv
@@ -243,19 +246,19 @@ def render(
         raise RenderError(
             f"{directory}: run.json gives no particle_spacing, kernel and smoothing_length, which --surface needs"
         )
-    meshes = {k: load_mesh(pv, series[k][1]) for k in picks}
+    meshes = {k: _cut(load_mesh(pv, series[k][1]), cut) for k in picks}
     values = {k: field(m, color_by) for k, m in meshes.items()}
     lo = min(float(v.min()) for v in values.values())
     hi = max(float(v.max()) for v in values.values())
     clim = (lo, hi if hi > lo else lo + 1.0)
     moving = isinstance(boundary_path, list)
-    boundary = load_mesh(pv, boundary_path) if boundary_path and not moving else None
+    boundary = _cut(load_mesh(pv, boundary_path), cut) if boundary_path and not moving else None
     paths = []
     for count, k in enumerate(picks, 1):
         time, _ = series[k]
         mesh = meshes[k]
         if moving:
-            boundary = load_mesh(pv, boundary_path[k])
+            boundary = _cut(load_mesh(pv, boundary_path[k]), cut)
         plotter = pv.Plotter(off_screen=True, window_size=list(size))
         plotter.set_background(BACKGROUND)
         if boundary is not None:
@@ -294,6 +297,25 @@ def render(
     if movie is not None:
         write_movie(paths, movie, fps=float(info.get("fps", 0)) or 25.0)
     return paths
+
+
+def _cut(mesh, cut):
+    """The points of ``mesh`` with coordinate ``cut[0]`` at most ``cut[1]`` (all without a cut)."""
+    if cut is None:
+        return mesh
+    keep = np.asarray(mesh.points)[:, cut[0]] <= cut[1]
+    return mesh.extract_points(keep, adjacent_cells=False, include_cells=False) if not keep.all() else mesh
+
+
+def parse_cut(spec):
+    """``--cut``: ``AXIS=VALUE`` (e.g. ``y=0.25``) -> (axis index, value), or None."""
+    if spec is None:
+        return None
+    try:
+        axis, value = spec.split("=")
+        return "xyz".index(axis.strip()), float(value)
+    except ValueError:
+        raise RenderError(f"--cut: expected AXIS=VALUE such as y=0.25, got {spec!r}") from None
 
 
 def _set_camera(plotter, camera, dims):
@@ -344,6 +366,7 @@ def main(argv=None) -> int:
     mode.add_argument("--surface", action="store_true", help="render the free surface")
     p.add_argument("--frames", help="frames to render, a:b:step (Python slice) or one index")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--cut", help="cut-away: only particles with coordinate <= value, e.g. y=0.25")
     args = p.parse_args(argv)
     try:
         paths = render(
@@ -356,6 +379,7 @@ def main(argv=None) -> int:
             surface=args.surface,
             frames=args.frames,
             progress=not args.quiet,
+            cut=parse_cut(args.cut),
         )
     except RenderError as err:
         print(f"error: {err}", file=sys.stderr)
