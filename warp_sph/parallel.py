@@ -43,7 +43,7 @@ from warp_sph.simulation import Simulation
 
 BOUNDARY_WEIGHT = 0.15  # a boundary particle's cost over a fluid one's: 0.13 fitted on dam_break_3d, 2 CPU ranks
 REBALANCE_EVERY = 25  # steps between two balance checks
-IMBALANCE = 1.1  # costliest slab / mean cost above which the cuts move
+IMBALANCE = 1.05  # costliest slab / mean cost above which the cuts move
 HALO_MARGIN = 0.125  # supports added to the halo for a step's displacement (at Mach 0.1 a step moves 0.01)
 
 
@@ -54,11 +54,12 @@ class Slabs:
     Attributes:
         axis: The cut axis (0, 1, 2).
         origin: Coordinate of the first candidate plane [m] (a plane of the cell grid).
-        width: Spacing of the candidate planes: one support radius [m].
+        width: Spacing of the candidate planes: a cell of the grid, support / cells per support [m].
         planes: Number of plane intervals the cut may use.
         cuts: (ranks - 1,) float32 interior cut coordinates [m], increasing; slab r is [cuts[r-1], cuts[r]).
         halo: Halo width [m].
         period: Period along the axis (a periodic cut axis) or 0 [m].
+        min_planes: Plane intervals a slab holds at least (one support).
     """
 
     axis: int
@@ -68,6 +69,7 @@ class Slabs:
     cuts: np.ndarray
     halo: float
     period: float = 0.0
+    min_planes: int = 1
 
     @property
     def ranks(self) -> int:
@@ -113,15 +115,15 @@ class Slabs:
 
     def balance(self, weights: np.ndarray) -> np.ndarray:
         """Cuts (float32) that split the plane intervals' ``weights`` into ``ranks`` equal shares, each slab at
-        least one interval."""
-        n = self.ranks
+        least ``min_planes`` intervals."""
+        n, m = self.ranks, self.min_planes
         cum = np.cumsum(weights)
         total = cum[-1]
         cuts = []
         last = 0
         for r in range(1, n):
             k = int(np.searchsorted(cum, total * r / n, side="left")) + 1  # intervals [0, k) left of the cut
-            k = min(max(k, last + 1), self.planes - (n - r))
+            k = min(max(k, last + m), self.planes - (n - r) * m)
             cuts.append(k)
             last = k
         return np.float32(self.origin + self.width * np.array(cuts, dtype=np.float64))
@@ -132,20 +134,19 @@ class Slabs:
         return np.add.reduceat(weights, np.concatenate([[0], k])) if len(weights) else np.zeros(self.ranks)
 
 
-def decompose(model, scene, ranks: int, depth: int) -> Slabs:
+def decompose(model, scene, ranks: int, depth: int, cells_per_support: int = 1) -> Slabs:
     """Slabs of ``model``'s particles for ``ranks`` ranks, balanced by weighted count: cut along the longest
-    non-periodic axis of the domain (a periodic one only when every axis is periodic).
+    non-periodic axis of the domain (a periodic one only when every axis is periodic), on the planes of the
+    cell grid (``cells_per_support`` per support), each slab at least one support wide.
 
     Raises:
         SceneError: more ranks than the axis has cell slabs, or moving walls across a periodic cut axis.
     """
-    d = model.dimensions
-    span = model.domain_max[:d] - model.domain_min[:d]
     period = model.period if model.period is not None else np.zeros(3)
-    closed = [a for a in range(d) if period[a] <= 0]
-    axes = closed or list(range(d))
-    axis = max(axes, key=lambda a: span[a])
+    axis = _cut_axis(model)
     support = model.support
+    k = int(cells_per_support)
+    width = support / k
     if period[axis] > 0:
         if any(b.motion is not None for b in scene.boundaries):
             raise SceneError(
@@ -154,27 +155,36 @@ def decompose(model, scene, ranks: int, depth: int) -> Slabs:
                 scene.source,
             )
         origin, length = float(model.domain_min[axis]), float(period[axis])
-        planes = int(math.floor(length / support))
+        planes = int(math.floor(length / width))
     else:
         lower = min(float(model.x[:, axis].min()), float(model.domain_min[axis]))
         upper = max(float(model.x[:, axis].max()), float(model.domain_max[axis]))
         if model.swept is not None:
             lower, upper = min(lower, float(model.swept[0][axis])), max(upper, float(model.swept[1][axis]))
         origin = lower - support  # the cell grid's own origin
-        planes = int(math.ceil((upper + support - origin) / support))
-    if planes < ranks:
+        planes = int(math.ceil((upper + support - origin) / width))
+    if planes // k < ranks:
         raise SceneError(
             "mpiexec -n",
-            f"{ranks} ranks, but the domain has only {planes} cell slabs of one support ({support:g} m) along "
-            f"{'xyz'[axis]}: run at most {planes} ranks",
+            f"{ranks} ranks, but the domain has only {planes // k} cell slabs of one support ({support:g} m) along "
+            f"{'xyz'[axis]}: run at most {planes // k} ranks",
             scene.source,
         )
     halo = (depth + HALO_MARGIN) * support
-    slabs = Slabs(axis, origin, support, planes, np.zeros(ranks - 1, np.float32), halo, float(period[axis]))
+    slabs = Slabs(axis, origin, width, planes, np.zeros(ranks - 1, np.float32), halo, float(period[axis]), k)
     coord = slabs.wrap(model.x[:, axis].astype(np.float32))
     fluid = np.arange(model.n) < model.n_fluid
     slabs.cuts = slabs.balance(slabs.weights_per_plane(coord, fluid))
     return slabs
+
+
+def _cut_axis(model) -> int:
+    """The longest non-periodic axis of the domain (the longest periodic one when every axis is periodic)."""
+    d = model.dimensions
+    span = model.domain_max[:d] - model.domain_min[:d]
+    period = model.period if model.period is not None else np.zeros(3)
+    closed = [a for a in range(d) if period[a] <= 0]
+    return max(closed or list(range(d)), key=lambda a: span[a])
 
 
 class DistributedSimulation(Simulation):
@@ -218,14 +228,25 @@ class DistributedSimulation(Simulation):
             raise SceneError(
                 "solver.scheme", f"{self.scene.solver.scheme!r} cannot run on several ranks", self.scene.source
             )
-        if not hasattr(self, "slabs"):
-            self.slabs = decompose(self.model, self.scene, self.size, cls.halo_depth_of(self.scene))
-        s = self.slabs
         model = self.model
-        if s.period > 0:  # the local grid is open along the cut: images come as halo copies
-            period = model.period.copy()
-            period[s.axis] = 0.0
-            model = dataclasses.replace(model, period=period)
+        if not hasattr(self, "slabs"):
+            axis = _cut_axis(model)
+            if model.period is not None and model.period[axis] > 0:
+                # the local grid is open along the cut: images come as halo copies
+                period = model.period.copy()
+                period[axis] = 0.0
+                model = dataclasses.replace(model, period=period)
+            self._local_model = model
+            from warp_sph.cells import CellList
+
+            # The one-rank grid's cells, so every rank bins and sums as one rank does; cuts on its planes.
+            whole = CellList(*_reach(model), model.support, model.n, model.dimensions, "cpu", period=model.period)
+            self._align = (whole.cells_per_support, whole.origin)
+            self.slabs = decompose(
+                self.model, self.scene, self.size, cls.halo_depth_of(self.scene), whole.cells_per_support
+            )
+        s = self.slabs
+        model = self._local_model
         if particles is None:
             particles = len(self._local_rows(self.model.x, np.arange(self.model.n))[0])
         capacity = int(1.25 * particles) + 256
@@ -235,13 +256,6 @@ class DistributedSimulation(Simulation):
         upper[s.axis] = (
             min(upper[s.axis], edges[self.rank + 1] + s.halo) if s.period <= 0 else (edges[self.rank + 1] + s.halo)
         )
-        if not hasattr(self, "_align"):  # the one-rank grid's cells, so every rank bins and sums as one rank
-            from warp_sph.cells import CellList
-
-            whole = CellList(
-                *_reach(self.model), self.model.support, self.model.n, self.model.dimensions, "cpu", period=model.period
-            )
-            self._align = (whole.cells_per_support, whole.origin)
         scheme = cls(model, self.scene, self.device, capacity=capacity, bounds=(lower, upper), align=self._align)
         c = scheme.consts
         c.own_axis = s.axis
