@@ -301,8 +301,8 @@ def _ranks_line(sim) -> str:
     s = sim.slabs
     cuts = ", ".join(f"{c:.4g}" for c in s.cuts)
     return (
-        f"{sim.size} ranks: slabs along {'xyz'[s.axis]} cut at {cuts} m (balanced by particle count), halo "
-        f"{s.halo:.4g} m; output gathered on rank 0"
+        f"{sim.size} ranks: slabs along {'xyz'[s.axis]} cut at {cuts} m (balanced by weighted particle count, then "
+        f"by measured cost), halo {s.halo:.4g} m; output gathered on rank 0"
     )
 
 
