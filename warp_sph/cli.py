@@ -235,8 +235,8 @@ def run(scene, args) -> int:
     except OSError as err:
         say(f"error: cannot write to output directory {out_dir}: {err}", file=sys.stderr)
         failed = 1
-    if comm is not None and comm.allreduce(failed, op=mpi._op("MAX")):
-        return 2
+    if comm is not None:  # every rank returns when rank 0 cannot write
+        failed = comm.allreduce(failed, op=mpi._op("MAX"))
     if failed:
         return 2
     progress = Progress(sim, end, n_frames, args.quiet or not root)

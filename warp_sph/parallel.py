@@ -39,6 +39,7 @@ import numpy as np
 from warp_sph import registry
 from warp_sph.mpi import _op, world
 from warp_sph.scene import SceneError
+from warp_sph.schemes.base import reach
 from warp_sph.simulation import Simulation
 
 BOUNDARY_WEIGHT = 0.15  # a boundary particle's cost over a fluid one's: 0.13 fitted on dam_break_3d, 2 CPU ranks
@@ -157,10 +158,7 @@ def decompose(model, scene, ranks: int, depth: int, cells_per_support: int = 1) 
         origin, length = float(model.domain_min[axis]), float(period[axis])
         planes = int(math.floor(length / width))
     else:
-        lower = min(float(model.x[:, axis].min()), float(model.domain_min[axis]))
-        upper = max(float(model.x[:, axis].max()), float(model.domain_max[axis]))
-        if model.swept is not None:
-            lower, upper = min(lower, float(model.swept[0][axis])), max(upper, float(model.swept[1][axis]))
+        lower, upper = (float(c[axis]) for c in reach(model))
         origin = lower - support  # the cell grid's own origin
         planes = int(math.ceil((upper + support - origin) / width))
     if planes // k < ranks:
@@ -240,7 +238,7 @@ class DistributedSimulation(Simulation):
             from warp_sph.cells import CellList
 
             # The one-rank grid's cells, so every rank bins and sums as one rank does; cuts on its planes.
-            whole = CellList(*_reach(model), model.support, model.n, model.dimensions, "cpu", period=model.period)
+            whole = CellList(*reach(model), model.support, model.n, model.dimensions, "cpu", period=model.period)
             self._align = (whole.cells_per_support, whole.origin)
             self.slabs = decompose(
                 self.model, self.scene, self.size, cls.halo_depth_of(self.scene), whole.cells_per_support
@@ -251,7 +249,7 @@ class DistributedSimulation(Simulation):
             particles = len(self._local_rows(self.model.x, np.arange(self.model.n))[0])
         capacity = int(1.25 * particles) + 256
         edges = s.edges()
-        lower, upper = _reach(self.model)
+        lower, upper = reach(self.model)
         lower[s.axis] = max(lower[s.axis], edges[self.rank] - s.halo) if s.period <= 0 else edges[self.rank] - s.halo
         upper[s.axis] = (
             min(upper[s.axis], edges[self.rank + 1] + s.halo) if s.period <= 0 else (edges[self.rank + 1] + s.halo)
@@ -547,10 +545,3 @@ def _concat(parts: list, like: dict) -> dict | None:
     if not parts:
         return {k: a[:0] for k, a in like.items()}
     return {k: np.concatenate([p[k] for p in parts]) for k in like}
-
-
-def _reach(model) -> tuple:
-    from warp_sph.schemes.base import reach
-
-    lower, upper = reach(model)
-    return lower.copy(), upper.copy()

@@ -189,27 +189,30 @@ class Wcsph(Scheme):
         )
 
     @staticmethod
+    def _pass_chain(cfg) -> tuple:
+        """``(per_rates, evaluations, resum)`` of a step with solver settings ``cfg``: the passes over
+        neighbours each rates evaluation chains (summation density and Adami walls before the rates pass), the
+        rates evaluations (symplectic: 2), and 1 when the step ends with the density of the new positions."""
+        summation = int(cfg.density_model == "summation")
+        per_rates = 1 + int(cfg.boundary_model == "adami") + summation
+        return per_rates, 2 if cfg.integrator == "symplectic" else 1, summation
+
+    @staticmethod
     def halo_depth_of(scene) -> int:
         """Chained passes over neighbours in one step of ``scene``: how many supports away the particles are
-        that an update depends on (the halo of a decomposed run). Each rates evaluation chains the summation
-        density and the Adami wall pass before it, symplectic evaluates twice, and a summation step ends with
-        the density of the new positions."""
-        cfg = scene.solver
-        summation = cfg.density_model == "summation"
-        per_rates = 1 + int(cfg.boundary_model == "adami") + int(summation)
-        return per_rates * (2 if cfg.integrator == "symplectic" else 1) + int(summation)
+        that an update depends on (the halo of a decomposed run)."""
+        per_rates, evaluations, resum = Wcsph._pass_chain(scene.solver)
+        return per_rates * evaluations + resum
 
     def restrict(self, lower: float, upper: float, margin: float):
         """Computes rates only where the step of a particle in [lower, upper) along ``consts.own_axis`` depends
         on them (a rank of a decomposed run): each evaluation's region is widened by one support for every pass
         over neighbours that follows it in the step, and by ``margin`` [m] for the particles' motion."""
-        cfg = self.scene.solver
-        per_rates = 1 + int(self.adami) + int(self.summation)
-        evaluations = 2 if cfg.integrator == "symplectic" else 1
+        per_rates, evaluations, resum = self._pass_chain(self.scene.solver)
         support = self.model.support
         self.needed = []
         for e in range(2):
-            after = max(evaluations - 1 - e, 0) * per_rates + int(self.summation)
+            after = max(evaluations - 1 - e, 0) * per_rates + resum
             widen = after * support + margin
             self.needed.append((float(lower - widen), float(upper + widen)))
 
