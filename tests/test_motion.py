@@ -255,15 +255,7 @@ def test_moving_walls_are_written_with_every_frame(tmp_path):
 
     import pyvista as pv
 
-    from tests.test_cli_api import _write
-    from warp_sph.cli import main
-
-    data = _tank_with({"type": "translate", "velocity": [0.1, 0.0]})
-    data["name"] = "walls_out"
-    data["output"] = {"fps": 20, "formats": ["vtk"]}
-    data["time"] = {"end": 0.1}
-    scene = _write(tmp_path, data)
-    assert main([str(scene), "--device", "cpu", "--quiet", "--out", str(tmp_path / "out")]) == 0
+    _run_translated_paddle(tmp_path, "walls_out", "vtk")
     files = [ds.get("file") for ds in ET.parse(tmp_path / "out" / "walls_out_walls.pvd").getroot().iter("DataSet")]
     assert len(files) == 3
     first, last = (pv.read(tmp_path / "out" / f).points for f in (files[0], files[-1]))
@@ -277,15 +269,7 @@ def test_moving_walls_move_in_the_usd_stage(tmp_path):
     where they were then (the paddle 0.1 m/s x 0.1 s = 0.01 m on at the last frame, the tank still)."""
     from pxr import Usd, UsdGeom
 
-    from tests.test_cli_api import _write
-    from warp_sph.cli import main
-
-    data = _tank_with({"type": "translate", "velocity": [0.1, 0.0]})
-    data["name"] = "walls_usd"
-    data["output"] = {"fps": 20, "formats": ["usd"]}
-    data["time"] = {"end": 0.1}
-    scene = _write(tmp_path, data)
-    assert main([str(scene), "--device", "cpu", "--quiet", "--out", str(tmp_path / "out")]) == 0
+    _run_translated_paddle(tmp_path, "walls_usd", "usd")
     stage = Usd.Stage.Open(str(tmp_path / "out" / "walls_usd.usda"))
     points = UsdGeom.Points(stage.GetPrimAtPath("/World/Boundary")).GetPointsAttr()
     first, last = (np.asarray(points.Get(t)) for t in (0.0, 2.0))
@@ -294,6 +278,19 @@ def test_moving_walls_move_in_the_usd_stage(tmp_path):
     assert np.allclose(np.asarray(points.Get(1.0))[:, 0] - first[:, 0], shift / 2, atol=1e-6)
     (tmp_path / "out" / "walls_usd.pvd").unlink(missing_ok=True)
     _renders_the_walls_where_they_are(tmp_path / "out", first)
+
+
+def _run_translated_paddle(tmp_path, name, fmt):
+    """The tank with a paddle moving at 0.1 m/s for 0.1 s (3 frames) written as ``fmt`` to ``tmp_path/out``."""
+    from tests.test_cli_api import _write
+    from warp_sph.cli import main
+
+    data = _tank_with({"type": "translate", "velocity": [0.1, 0.0]})
+    data["name"] = name
+    data["output"] = {"fps": 20, "formats": [fmt]}
+    data["time"] = {"end": 0.1}
+    scene = _write(tmp_path, data)
+    assert main([str(scene), "--device", "cpu", "--quiet", "--out", str(tmp_path / "out")]) == 0
 
 
 def _renders_the_walls_where_they_are(out, first):

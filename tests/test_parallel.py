@@ -38,13 +38,29 @@ def _dam_break(tmp_path, spacing=A / 20, end=0.2):
     data["time"]["end"] = end
     data["output"] = {"fps": 20, "formats": ["vtk"], "probe_fps": 200}
     data["probes"] = [{"type": "front", "axis": "x"}, {"type": "mass"}, {"type": "force", "body": "boundary_0"}]
-    path = tmp_path / "scene.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return path
+    return _scene_file(tmp_path, "scene", data)
 
 
 def _probes(out):
     return np.genfromtxt(out / "probes.csv", delimiter=",", names=True)
+
+
+def _scene_file(tmp_path, name, data):
+    """``data`` written as the scene file ``tmp_path/NAME.yaml``."""
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _runs(tmp_path, scene, ranks):
+    """Runs ``scene`` on each rank count of ``ranks`` into ``tmp_path/rN``; returns {N: output directory}."""
+    outs = {}
+    for n in ranks:
+        out = tmp_path / f"r{n}"
+        r = _cli(n, scene, "--out", out)
+        assert r.returncode == 0, r.stderr[-3000:]
+        outs[n] = out
+    return outs
 
 
 # --- the cut (no MPI needed) -----------------------------------------------------------------------------
@@ -111,13 +127,7 @@ def test_one_two_and_three_ranks_give_the_same_dam_break(tmp_path):
     """Reference: the one-rank run. Every rank bins on the one-rank grid's own cells and sums each particle's
     neighbours in the same (cell, id) order, so 2 and 3 ranks give the one-rank run bit for bit: every probe
     sample (front, mass: no particle lost or doubled) and every particle of the last frame, after 0.2 s."""
-    scene = _dam_break(tmp_path)
-    runs = {}
-    for ranks in (1, 2, 3):
-        out = tmp_path / f"r{ranks}"
-        r = _cli(ranks, scene, "--out", out)
-        assert r.returncode == 0, r.stderr[-3000:]
-        runs[ranks] = out
+    runs = _runs(tmp_path, _dam_break(tmp_path), (1, 2, 3))
     one = _probes(runs[1])
     info1 = json.loads((runs[1] / "run.json").read_text())
     x1 = _last_frame(runs[1])
@@ -180,8 +190,7 @@ def test_more_ranks_than_slabs_exits_2_on_rank_0(tmp_path):
     data["domain"]["max"] = [0.06, 0.06]  # a tank of about two supports each way: 5 cell slabs
     data["boundaries"][0]["max"] = [0.06, 0.06]
     data["fluid_blocks"][0]["max"] = [0.05, 0.05]
-    path = tmp_path / "narrow.yaml"
-    path.write_text(yaml.safe_dump(data))
+    path = _scene_file(tmp_path, "narrow", data)
     out = tmp_path / "out"
     r = _cli(8, path, "--out", out, timeout=300)
     assert r.returncode == 2, r.stderr[-2000:]
@@ -202,13 +211,8 @@ def test_a_domain_periodic_along_every_axis_is_cut_across_its_period(tmp_path):
     data["particle_spacing"] = 0.04
     data["time"]["end"] = 0.02
     data["output"] = {"fps": 50, "formats": ["vtk"]}
-    path = tmp_path / "tg.yaml"
-    path.write_text(yaml.safe_dump(data))
     last = {}
-    for ranks in (1, 2):
-        out = tmp_path / f"r{ranks}"
-        r = _cli(ranks, path, "--out", out)
-        assert r.returncode == 0, r.stderr[-3000:]
+    for ranks, out in _runs(tmp_path, _scene_file(tmp_path, "tg", data), (1, 2)).items():
         frame = pv.read(sorted(out.glob("taylor_green_2d_0*.vtp"))[-1])
         last[ranks] = (np.asarray(frame.points), np.asarray(frame["velocity"]))
     info = json.loads((tmp_path / "r2" / "run.json").read_text())
@@ -227,8 +231,7 @@ def test_escaped_particles_on_two_ranks_as_on_one(tmp_path):
 
     rows = {}
     for ranks in (1, 2):
-        scene = tmp_path / f"thrown{ranks}.yaml"
-        scene.write_text(yaml.safe_dump(_thrown(0.05)))
+        scene = _scene_file(tmp_path, f"thrown{ranks}", _thrown(0.05))
         out = tmp_path / f"o{ranks}"
         r = _cli(ranks, scene, "--out", out)
         assert r.returncode == 0, r.stderr[-3000:]
@@ -236,8 +239,7 @@ def test_escaped_particles_on_two_ranks_as_on_one(tmp_path):
         assert json.loads((out / "run.json").read_text())["escaped"] == 1
         rows[ranks] = (out / "escaped.csv").read_text()
     assert rows[1] == rows[2]
-    scene = tmp_path / "stop.yaml"
-    scene.write_text(yaml.safe_dump(_thrown(0.01)))
+    scene = _scene_file(tmp_path, "stop", _thrown(0.01))
     r = _cli(2, scene, "--out", tmp_path / "stop", timeout=300)
     assert r.returncode == 1 and r.stderr.count("more than stop.escaped_fraction = 0.01") == 1, r.stderr[-3000:]
     assert "Traceback" not in r.stderr
@@ -277,13 +279,8 @@ def test_a_moving_paddle_on_two_ranks_as_on_one(tmp_path):
         "time": {"end": 0.1},
         "output": {"fps": 20, "formats": ["vtk"], "probe_fps": 200},
     }
-    path = tmp_path / "paddle.yaml"
-    path.write_text(yaml.safe_dump(data))
     got = {}
-    for ranks in (1, 2):
-        out = tmp_path / f"r{ranks}"
-        r = _cli(ranks, path, "--out", out)
-        assert r.returncode == 0, r.stderr[-3000:]
+    for ranks, out in _runs(tmp_path, _scene_file(tmp_path, "paddle", data), (1, 2)).items():
         fluid = [np.asarray(pv.read(f).points) for f in sorted(out.glob("paddle_0*.vtp"))]
         walls = [np.asarray(pv.read(f).points) for f in sorted(out.glob("paddle_walls_0*.vtp"))]
         got[ranks] = (fluid, walls, _probes(out))
