@@ -6,7 +6,8 @@ Runs ``scenes/dam_break_3d.yaml`` (Kleefsman et al. 2005) at spacing ``dp`` for 
 after a warm-up, with the DualSPHysics benchmark settings by default (Wendland C2, h = 2 dp, Verlet, fp32),
 and prints one table: particles (fluid, boundary), mean neighbours, ms per step split by stage
 (neighbour sort/reorder, forces, integration; measured in a separate synchronised pass), steps/s,
-particle-steps/s (fluid + boundary particles, as DualSPHysics counts them) and device bytes per particle.
+particle-steps/s (fluid + boundary particles, as DualSPHysics counts them) and device bytes per particle
+(measured from the memory pool on a GPU, and as the arrays add up, `B/acct`, on any device).
 Rows: warp_sph with the chosen integrator, warp_sph with the other one, and example_sph at about the same
 particle count. Imports no exporter (no pxr, no pyvista).
 """
@@ -98,6 +99,8 @@ def bench_warp_sph(dp, ratio, integrator, device, steps, warmup, profile_steps):
         "steps_per_s": steps / elapsed,
         "particle_steps_per_s": n * steps / elapsed,
         "bytes_per_particle": (after - before) / n if before is not None and after is not None else None,
+        # What the arrays' sizes add up to (Simulation.device_bytes): known on the CPU too, where no pool reports.
+        "accounted_bytes_per_particle": sim.device_bytes / n,
         "cells_per_support": sim.scheme.cells.cells_per_support,
         "setup_s": setup,
     }
@@ -127,6 +130,7 @@ def bench_example_sph(n_target, device, steps, warmup):
         "steps_per_s": steps / elapsed,
         "particle_steps_per_s": ex.n * steps / elapsed,
         "bytes_per_particle": None,
+        "accounted_bytes_per_particle": None,
     }
 
 
@@ -171,6 +175,7 @@ def main(argv=None):
         ("steps/s", 8, ".1f"),
         ("p-steps/s", 10, ".3e"),
         ("B/part", 6, ".0f"),
+        ("B/acct", 6, ".0f"),
     ]
     keys = [
         "particles",
@@ -184,6 +189,7 @@ def main(argv=None):
         "steps_per_s",
         "particle_steps_per_s",
         "bytes_per_particle",
+        "accounted_bytes_per_particle",
     ]
     print(f"{'code':30s} " + " ".join(f"{c:>{w}s}" for c, w, _ in cols))
     for r in rows:

@@ -106,8 +106,12 @@ class CellList:
         g.segments = 2 if periodic[0] else 1
         g.nx, g.ny, g.nz = (int(d) for d in dims)
         self.grid = g
-        self._keys = wp.zeros(2 * n, dtype=int, device=device)
-        self._values = wp.zeros(2 * n, dtype=int, device=device)
+        # The radix sort's keys and values (each twice n long, as the sort needs) in one allocation, so that
+        # after a build, once the permutation has been read, the 16 bytes per particle can be lent out
+        # (:meth:`scratch`).
+        self._sort_buffer = wp.zeros(4 * max(n, 1), dtype=int, device=device)
+        self._keys = self._sort_buffer[: 2 * n]
+        self._values = self._sort_buffer[2 * n : 4 * n]
         self._count = wp.zeros(n_cells + 1, dtype=int, device=device)
         self.cell_start = wp.zeros(n_cells + 1, dtype=int, device=device)
         # The exclusive prefix count of fluid per cell; it reuses the count buffer, free once cell_start is
@@ -160,6 +164,15 @@ class CellList:
             device=self.device,
         )
         wp.utils.array_scan(self._count, self.fluid_start, inclusive=False)  # in place
+
+    def scratch(self, dtype, length: int, offset: int = 0) -> wp.array:
+        """A ``length``-element array of ``dtype`` over the sort buffer, from byte ``offset`` (16 n bytes in
+        all). Valid between the gather that reads :attr:`perm` after a :meth:`build` and the next build, which
+        overwrites it: a scheme keeps per-step rates there instead of in memory of their own."""
+        size = wp.types.type_size_in_bytes(dtype) * length
+        if offset + size > self._sort_buffer.capacity:
+            raise ValueError(f"scratch of {offset + size} bytes exceeds the sort buffer's {self._sort_buffer.capacity}")
+        return wp.array(ptr=self._sort_buffer.ptr + offset, dtype=dtype, shape=(length,), device=self.device)
 
     @property
     def nbytes(self) -> int:

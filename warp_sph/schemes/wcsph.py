@@ -28,28 +28,27 @@ VERLET_EULER_EVERY = 40
 
 
 class Sorted:
-    """Cell-ordered particles: the packed records the neighbour loop reads, the original ids, and the Verlet
-    history in the same order.
+    """Cell-ordered particles: the packed records the neighbour loop reads and the original ids.
+
+    The Verlet history is not kept here: for the one step that needs it in cell order, it is gathered into
+    the output state's ``x`` and ``rho`` (see :meth:`Wcsph.step`), which hold nothing until the integration
+    writes them, element by element, after reading the history at the same index.
 
     Attributes:
         rec: :class:`~warp_sph.kernels.constants.Records` (x_rho, v_p), (n,) vec4 each.
         ids: (n,) int original particle index, or None (the half-step records share the sorted ids).
-        v_prev: (n,) vec3 velocity one step earlier [m/s], or None.
-        rho_prev: (n,) float density one step earlier [kg/m^3], or None.
     """
 
-    def __init__(self, n: int, device, ids: bool = True, previous: bool = False):
+    def __init__(self, n: int, device, ids: bool = True):
         self.rec = kc.Records()
         self.rec.x_rho = wp.zeros(n, dtype=wp.vec4, device=device)
         self.rec.v_p = wp.zeros(n, dtype=wp.vec4, device=device)
         self.ids = wp.zeros(n, dtype=int, device=device) if ids else None
-        self.v_prev = wp.zeros(n, dtype=wp.vec3, device=device) if previous else None
-        self.rho_prev = wp.zeros(n, dtype=float, device=device) if previous else None
 
     @property
     def nbytes(self) -> int:
         n = self.rec.x_rho.shape[0]
-        return n * (32 + (4 if self.ids is not None else 0) + (16 if self.v_prev is not None else 0))
+        return n * (32 + (4 if self.ids is not None else 0))
 
 
 class Symplectic:
@@ -105,8 +104,8 @@ class Verlet:
                     srt.rec.x_rho,
                     srt.rec.v_p,
                     srt.ids,
-                    srt.v_prev,
-                    srt.rho_prev,
+                    state_out.x,  # v^{n-1} in cell order (Wcsph.step), read before x^{n+1} overwrites it
+                    state_out.rho,  # rho^{n-1} likewise
                     s.dvdt,
                     s.drhodt,
                     dt,
@@ -144,9 +143,12 @@ class Wcsph(Scheme):
         period = model.period if model.period is not None else np.zeros(3)
         self.cells = CellList(*self.bounds, model.support, n, d, dev, period=period, align=self.align, ids=model.n)
         self.integrator = INTEGRATORS[cfg.integrator](self)
-        self.sorted = Sorted(n, dev, previous=self.integrator.needs_history)
-        self.dvdt = wp.zeros(n, dtype=wp.vec3, device=dev)
-        self.drhodt = wp.zeros(n, dtype=float, device=dev)
+        self.sorted = Sorted(n, dev)
+        self.history = self.integrator.needs_history
+        # The rates live one step, from the rates pass that follows the sort to the integration: they borrow the
+        # cell list's sort buffer (16 bytes per particle, free once the gather has read the permutation).
+        self.dvdt = self.cells.scratch(wp.vec3, n)
+        self.drhodt = self.cells.scratch(float, n, offset=12 * n)
         self.reach = wp.zeros(1, dtype=float, device=dev)  # how far records moved since they were binned
         self._no_reach = wp.zeros(1, dtype=float, device=dev)
         self._dt_bound = wp.full(1, 1.0e30, dtype=float, device=dev)
@@ -218,8 +220,9 @@ class Wcsph(Scheme):
 
     @property
     def nbytes(self) -> int:
-        """Device memory of the scratch (sorted and half-step records, rates, cell list) [bytes]."""
-        rates = 16 * self.n + 12 * self.wall_velocity.shape[0]  # dv/dt (vec3), drho/dt, Adami wall velocities
+        """Device memory of the scratch (sorted and half-step records, Adami wall velocities, cell list; the rates
+        borrow the cell list's sort buffer) [bytes]."""
+        rates = 12 * self.wall_velocity.shape[0]
         mid = self.integrator.mid.nbytes if self.integrator.mid is not None else 0
         return self.sorted.nbytes + mid + rates + self.cells.nbytes
 
@@ -240,6 +243,8 @@ class Wcsph(Scheme):
         self._dt_bound.fill_(1.0e30)
         with self.timer("neighbours"):
             self.sort(state_in)
+            if self.history:
+                self.gather_history(state_in, state_out)
         with self.timer("forces"):
             self.rates(self.sorted.rec)
         self.integrator.advance(state_out, dt)
@@ -254,6 +259,8 @@ class Wcsph(Scheme):
     def prepare(self, state: State):
         self._dt_bound.fill_(1.0e30)
         self.sort(state)
+        if self.summation:
+            self.reorder_history(state)  # before the rates overwrite the permutation
         self.rates(self.sorted.rec)
         if self.summation:
             self.unpack(state)
@@ -275,15 +282,28 @@ class Wcsph(Scheme):
             outputs=[s.rec.x_rho, s.rec.v_p, s.ids],
             device=self.device,
         )
-        if s.v_prev is not None:
-            wp.launch(
-                kn.gather_vectors,
-                self.n_active,
-                inputs=[self.cells.perm, state.v_prev, state.rho_prev],
-                outputs=[s.v_prev, s.rho_prev],
-                device=self.device,
-            )
         self.reach.zero_()
+
+    def gather_history(self, state_in: State, target: State):
+        """Verlet: ``state_in``'s v_prev and rho_prev in the cell order of the last :meth:`sort`, into ``target``'s
+        x and rho (free once the sort has gathered the records; the cell list's permutation must still be intact,
+        so before the rates pass, whose rates borrow its buffer)."""
+        wp.launch(
+            kn.gather_vectors,
+            self.n_active,
+            inputs=[self.cells.perm, state_in.v_prev, state_in.rho_prev],
+            outputs=[target.x, target.rho],
+            device=self.device,
+        )
+
+    def reorder_history(self, state: State):
+        """Puts ``state``'s Verlet history in the cell order of the last :meth:`sort`, which :meth:`unpack` will
+        give the rest of the state (through x and rho, which unpack then overwrites)."""
+        if not self.history:
+            return
+        self.gather_history(state, state)
+        wp.copy(state.v_prev, state.x)
+        wp.copy(state.rho_prev, state.rho)
 
     def density(self, rec: kc.Records):
         """Summation density of ``rec``'s positions, written into its records."""
@@ -330,6 +350,7 @@ class Wcsph(Scheme):
     def resum(self, state: State):
         """Leaves ``state`` with the summation density of its own positions."""
         self.sort(state)
+        self.reorder_history(state)
         self.density(self.sorted.rec)
         self.unpack(state)
 
@@ -371,6 +392,3 @@ class Wcsph(Scheme):
             outputs=[state.x, state.v, state.rho, state.ids],
             device=self.device,
         )
-        if s.v_prev is not None:
-            wp.copy(state.v_prev, s.v_prev)
-            wp.copy(state.rho_prev, s.rho_prev)
