@@ -26,8 +26,10 @@ The halo width is ``depth`` supports plus half a support, where ``Scheme.halo_de
 passes over neighbours in one step (each widens what an owned particle's update depends on by one
 support), and half a support bounds how far a particle moves in a step at Mach < 1.
 
-Communication is host-staged mpi4py (pickled NumPy arrays); a GPU rank copies its particles to the host
-for the exchange.
+Communication is host-staged mpi4py (pickled NumPy arrays). Between balance checks only the cut-axis
+coordinates and the rows to send cross from the device to the host, and only the received rows back: the
+owned rows are compacted on the device (``kernels/exchange.py``, through the scheme's idle scratch). At a
+balance check, every 25 steps, the whole state goes through the host, since particles may migrate.
 """
 
 import dataclasses
@@ -35,6 +37,7 @@ import math
 import time as _time
 
 import numpy as np
+import warp as wp
 
 from warp_sph import registry
 from warp_sph.mpi import _op, world
@@ -350,12 +353,23 @@ class DistributedSimulation(Simulation):
 
     def _exchange(self):
         start = _time.perf_counter()
+        rebalance = self.steps > 0 and self.steps % REBALANCE_EVERY == 0
+        if rebalance or not hasattr(self.scheme, "idle_scratch"):
+            self._exchange_on_host(rebalance)
+        else:
+            self._exchange_rows()
+        self.exchanges += 1
+        self.halo_total += self.n_halo
+        self.exchange_seconds += _time.perf_counter() - start
+
+    def _exchange_on_host(self, rebalance: bool):
+        """The exchange through whole host copies of the state; at balance checks, which may move the cuts."""
         s = self.slabs
         host = self._host(copy=False)  # read into `owned` before the state is written
         mine = s.owner(host["x"][:, s.axis]) == self.rank
         owned = {k: a[mine] for k, a in host.items()}
         fluid = owned["ids"] < self.n_fluid
-        if self.steps > 0 and self.steps % REBALANCE_EVERY == 0:
+        if rebalance:
             mine = s.weights_per_plane(owned["x"][:, s.axis], fluid)
             # Each rank's measured seconds per unit of weight since the last check scale the weight of the
             # planes it holds, so slabs balance on cost, not on a fixed boundary weight. (Decomposition changes
@@ -381,7 +395,75 @@ class DistributedSimulation(Simulation):
                 part["x"][:, s.axis] += np.float32(shift)
             send[target].append(part)
         received = self.comm.alltoall([_concat(parts, owned) for parts in send])
-        total = self.comm.allreduce(len(owned["ids"]), op=_op("SUM"))
+        self._check_total(len(owned["ids"]))
+        parts = [owned, *[r for r in received if r is not None and len(r["ids"])]]
+        n = sum(len(part["ids"]) for part in parts)
+        self.n_halo = n - len(owned["ids"])
+        self._upload_parts(parts, n)
+
+    def _exchange_rows(self):
+        """The exchange between balance checks: only the cut-axis coordinates come to the host; the rows to
+        send are picked on the device and copied out, the owned rows are compacted on the device (through the
+        scheme's idle scratch) and the received rows copied in after them. Same rows in the same order as
+        :meth:`_exchange_on_host`."""
+        from warp_sph.kernels import exchange as kx
+
+        s = self.slabs
+        n = self.scheme.n_active
+        coord = s.wrap(self.state.x.numpy()[:n, s.axis].astype(np.float32))
+        keep = np.flatnonzero(s.owner(coord) == self.rank).astype(np.int32)
+        arrays = self.state.arrays()
+
+        def rows_of(index: np.ndarray) -> dict:
+            """The state's rows ``index`` as host arrays, the cut coordinate wrapped."""
+            idx = wp.array(index, dtype=int, device=self.device)
+            out = {}
+            for name, arr in arrays.items():
+                tmp = self.scheme.idle_scratch(arr.dtype, len(index))
+                wp.launch(kx.take_rows, len(index), inputs=[arr, idx], outputs=[tmp], device=self.device)
+                out[name] = tmp.numpy().copy()
+            if len(index):
+                out["x"][:, s.axis] = coord[index]
+            return out
+
+        send = [[] for _ in range(self.size)]
+        for target, shift, mask in s.halo_images(coord[keep], self.rank):
+            part = rows_of(keep[mask])
+            if shift:
+                part["x"][:, s.axis] += np.float32(shift)
+            send[target].append(part)
+        like = {name: _empty_rows(arr) for name, arr in arrays.items()}
+        received = self.comm.alltoall([_concat(parts, like) for parts in send])
+        self._check_total(len(keep))
+        received = [r for r in received if r is not None and len(r["ids"])]
+        n_owned = len(keep)
+        total = n_owned + sum(len(r["ids"]) for r in received)
+        if total > self.scheme.n:  # a larger scheme first: through the host, as at a balance check
+            self._upload_parts([rows_of(keep), *received], total)
+        else:
+            idx = wp.array(keep, dtype=int, device=self.device)
+            for arr in arrays.values():
+                tmp = self.scheme.idle_scratch(arr.dtype, n_owned)
+                wp.launch(kx.take_rows, n_owned, inputs=[arr, idx], outputs=[tmp], device=self.device)
+                wp.copy(arr, tmp, count=n_owned)
+            if s.period > 0:  # owned coordinates wrapped into the period, as the host path uploads them
+                x = self.state.x.numpy()[:n_owned].copy()
+                x[:, s.axis] = coord[keep]
+                self.state.x[:n_owned].assign(x)
+            offset = n_owned
+            for part in received:
+                m = len(part["ids"])
+                for name, arr in arrays.items():
+                    dtype = np.int32 if name == "ids" else np.float32
+                    arr[offset : offset + m].assign(np.ascontiguousarray(part[name], dtype=dtype))
+                offset += m
+            self.scheme.set_active(total)
+        self.n_halo = total - n_owned
+
+    def _check_total(self, owned: int):
+        """Every particle is owned by exactly one rank, or the step moved one farther than the halo."""
+        s = self.slabs
+        total = self.comm.allreduce(owned, op=_op("SUM"))
         expected = self.model.n - len(self.escaped)
         if total != expected:
             from warp_sph.simulation import SimulationError
@@ -391,13 +473,6 @@ class DistributedSimulation(Simulation):
                 f"{expected} expected; a particle moved farther than the halo ({s.halo:g} m) in one step "
                 "(the flow is blowing up: lower solver.cfl)"
             )
-        parts = [owned, *[r for r in received if r is not None and len(r["ids"])]]
-        n = sum(len(part["ids"]) for part in parts)
-        self.n_halo = n - len(owned["ids"])
-        self._upload_parts(parts, n)
-        self.exchanges += 1
-        self.halo_total += self.n_halo
-        self.exchange_seconds += _time.perf_counter() - start
 
     def reset_timers(self):
         """Zeroes the exchange and compute timers (benchmarks: after the warm-up steps)."""
@@ -537,6 +612,13 @@ class DistributedSimulation(Simulation):
 
     def summary(self) -> dict:
         return dict(super().summary(), **self.parallel_stats())
+
+
+def _empty_rows(arr: wp.array) -> np.ndarray:
+    """No rows of a state array, as the host holds them (float32 (0, 3) vectors, int32 ids, float32 scalars)."""
+    if arr.dtype == wp.vec3:
+        return np.zeros((0, 3), np.float32)
+    return np.zeros(0, np.int32 if arr.dtype == wp.int32 else np.float32)
 
 
 def _concat(parts: list, like: dict) -> dict | None:

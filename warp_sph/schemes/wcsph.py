@@ -177,6 +177,13 @@ class Wcsph(Scheme):
         self._wall_force = None  # allocated on the first force probe sample
         self._shift_out = kcorr.ShiftOutputs()
 
+    def idle_scratch(self, dtype, length: int) -> wp.array:
+        """``length`` elements of ``dtype`` (up to 16 bytes each) over the sorted records, whose contents matter
+        only from one step's gather to its end: free between steps (a decomposed run's exchange uses it)."""
+        if wp.types.type_size_in_bytes(dtype) > 16 or length > self.n:
+            raise ValueError(f"idle scratch holds {self.n} elements of up to 16 bytes")
+        return wp.array(ptr=self.sorted.rec.x_rho.ptr, dtype=dtype, shape=(length,), device=self.device)
+
     def attach_motion(self, motion):
         """Makes the Adami walls' hydrostatic term see the moving walls' own acceleration (``motion``: a
         :class:`warp_sph.motion.Motion`, whose per-body arrays it updates at every placement)."""
