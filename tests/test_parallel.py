@@ -145,6 +145,23 @@ def test_one_two_and_three_ranks_give_the_same_dam_break(tmp_path):
     assert "ranks" not in info1
 
 
+@needs_mpi
+def test_two_ranks_give_the_same_verlet_dam_break(tmp_path):
+    """The Verlet scheme carries a history (v_prev, rho_prev) that the exchange moves with the particles and
+    the step gathers into the output state's x and rho: 2 ranks give the one-rank run bit for bit (probes,
+    steps, last frame) over 0.1 s, through exchanges of selected rows and balance checks alike."""
+    data = yaml.safe_load(_dam_break(tmp_path, end=0.1).read_text())
+    data["solver"]["integrator"] = "verlet"
+    runs = _runs(tmp_path, _scene_file(tmp_path, "verlet", data), (1, 2))
+    one, two = _probes(runs[1]), _probes(runs[2])
+    assert len(one) > 10 and np.array_equal(one["time"], two["time"])
+    for c in ("front_x", "mass", "boundary_0_Fx", "boundary_0_Fy"):
+        assert np.array_equal(one[c], two[c]), c
+    info1, info2 = (json.loads((runs[n] / "run.json").read_text()) for n in (1, 2))
+    assert info2["steps"] == info1["steps"] > 2 * 25  # balance checks every 25 steps happened
+    assert np.array_equal(_last_frame(runs[1]), _last_frame(runs[2]))
+
+
 def _last_frame(out):
     """Fluid positions of the last VTK frame, in id order (the frames are written in id order)."""
     import pyvista as pv
