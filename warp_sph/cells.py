@@ -169,15 +169,21 @@ class CellList:
         """A ``length``-element array of ``dtype`` over the sort buffer, from byte ``offset`` (16 n bytes in
         all). Valid between the gather that reads :attr:`perm` after a :meth:`build` and the next build, which
         overwrites it: a scheme keeps per-step rates there instead of in memory of their own."""
-        size = wp.types.type_size_in_bytes(dtype) * length
-        if offset + size > self._sort_buffer.capacity:
-            raise ValueError(f"scratch of {offset + size} bytes exceeds the sort buffer's {self._sort_buffer.capacity}")
-        return wp.array(ptr=self._sort_buffer.ptr + offset, dtype=dtype, shape=(length,), device=self.device)
+        return view(self._sort_buffer, dtype, length, offset)
 
     @property
     def nbytes(self) -> int:
         """Device memory held [bytes]."""
         return 4 * (4 * self.n + 2 * (self.n_cells + 1))
+
+
+def view(base: wp.array, dtype, length: int, offset: int = 0) -> wp.array:
+    """``length`` elements of ``dtype`` over the memory of ``base`` from byte ``offset`` (no copy, no ownership:
+    valid while ``base`` lives and its contents are not needed)."""
+    size = wp.types.type_size_in_bytes(dtype) * length
+    if offset + size > base.capacity:
+        raise ValueError(f"a view of {offset + size} bytes exceeds the {base.capacity} bytes of its base array")
+    return wp.array(ptr=base.ptr + offset, dtype=dtype, shape=(length,), device=base.device)
 
 
 def list_neighbours(cells: CellList, x: wp.array, radius: float, width: int = 128):

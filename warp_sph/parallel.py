@@ -325,12 +325,13 @@ class DistributedSimulation(Simulation):
             part["v_prev"], part["rho_prev"] = previous if previous is not None else (host["v"], host["rho"])
         self._upload_parts([part], n)
 
-    def _upload_parts(self, parts: list, n: int):
-        """Puts the rows of ``parts`` (dicts of the state's host arrays), one after another, into the state,
-        which then holds those ``n`` particles (a larger scheme is built first if they do not fit)."""
+    def _upload_parts(self, parts: list, n: int, offset: int = 0):
+        """Puts the rows of ``parts`` (dicts of the state's host arrays), one after another from row ``offset``,
+        into the state, which then holds ``n`` particles (a larger scheme is built first if they do not fit; only
+        with ``offset`` 0, since rebuilding drops the rows already held)."""
         if n > self.scheme.n:
+            assert offset == 0, "rows before the offset would be lost in the rebuild"
             self._rebuild(n)
-        offset = 0
         for part in parts:
             m = len(part["ids"])
             for name, arr in self.state.arrays().items():
@@ -414,14 +415,16 @@ class DistributedSimulation(Simulation):
         keep = np.flatnonzero(s.owner(coord) == self.rank).astype(np.int32)
         arrays = self.state.arrays()
 
+        def take(arr: wp.array, idx: wp.array, m: int) -> wp.array:
+            """Rows ``idx`` of ``arr``, in the scheme's idle scratch."""
+            tmp = self.scheme.idle_scratch(arr.dtype, m)
+            wp.launch(kx.take_rows, m, inputs=[arr, idx], outputs=[tmp], device=self.device)
+            return tmp
+
         def rows_of(index: np.ndarray) -> dict:
             """The state's rows ``index`` as host arrays, the cut coordinate wrapped."""
             idx = wp.array(index, dtype=int, device=self.device)
-            out = {}
-            for name, arr in arrays.items():
-                tmp = self.scheme.idle_scratch(arr.dtype, len(index))
-                wp.launch(kx.take_rows, len(index), inputs=[arr, idx], outputs=[tmp], device=self.device)
-                out[name] = tmp.numpy().copy()
+            out = {name: take(arr, idx, len(index)).numpy().copy() for name, arr in arrays.items()}
             if len(index):
                 out["x"][:, s.axis] = coord[index]
             return out
@@ -443,21 +446,12 @@ class DistributedSimulation(Simulation):
         else:
             idx = wp.array(keep, dtype=int, device=self.device)
             for arr in arrays.values():
-                tmp = self.scheme.idle_scratch(arr.dtype, n_owned)
-                wp.launch(kx.take_rows, n_owned, inputs=[arr, idx], outputs=[tmp], device=self.device)
-                wp.copy(arr, tmp, count=n_owned)
+                wp.copy(arr, take(arr, idx, n_owned), count=n_owned)
             if s.period > 0:  # owned coordinates wrapped into the period, as the host path uploads them
                 x = self.state.x.numpy()[:n_owned].copy()
                 x[:, s.axis] = coord[keep]
                 self.state.x[:n_owned].assign(x)
-            offset = n_owned
-            for part in received:
-                m = len(part["ids"])
-                for name, arr in arrays.items():
-                    dtype = np.int32 if name == "ids" else np.float32
-                    arr[offset : offset + m].assign(np.ascontiguousarray(part[name], dtype=dtype))
-                offset += m
-            self.scheme.set_active(total)
+            self._upload_parts(received, total, offset=n_owned)
         self.n_halo = total - n_owned
 
     def _check_total(self, owned: int):

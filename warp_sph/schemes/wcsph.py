@@ -12,7 +12,7 @@ import math
 import numpy as np
 import warp as wp
 
-from warp_sph.cells import CellList
+from warp_sph.cells import CellList, view
 from warp_sph.kernels import constants as kc
 from warp_sph.kernels import corrections as kcorr
 from warp_sph.kernels import neighbours as kn
@@ -144,7 +144,6 @@ class Wcsph(Scheme):
         self.cells = CellList(*self.bounds, model.support, n, d, dev, period=period, align=self.align, ids=model.n)
         self.integrator = INTEGRATORS[cfg.integrator](self)
         self.sorted = Sorted(n, dev)
-        self.history = self.integrator.needs_history
         # The rates live one step, from the rates pass that follows the sort to the integration: they borrow the
         # cell list's sort buffer (16 bytes per particle, free once the gather has read the permutation).
         self.dvdt = self.cells.scratch(wp.vec3, n)
@@ -178,11 +177,9 @@ class Wcsph(Scheme):
         self._shift_out = kcorr.ShiftOutputs()
 
     def idle_scratch(self, dtype, length: int) -> wp.array:
-        """``length`` elements of ``dtype`` (up to 16 bytes each) over the sorted records, whose contents matter
+        """``length`` elements of ``dtype`` (16 n bytes in all) over the sorted records, whose contents matter
         only from one step's gather to its end: free between steps (a decomposed run's exchange uses it)."""
-        if wp.types.type_size_in_bytes(dtype) > 16 or length > self.n:
-            raise ValueError(f"idle scratch holds {self.n} elements of up to 16 bytes")
-        return wp.array(ptr=self.sorted.rec.x_rho.ptr, dtype=dtype, shape=(length,), device=self.device)
+        return view(self.sorted.rec.x_rho, dtype, length)
 
     def attach_motion(self, motion):
         """Makes the Adami walls' hydrostatic term see the moving walls' own acceleration (``motion``: a
@@ -250,7 +247,7 @@ class Wcsph(Scheme):
         self._dt_bound.fill_(1.0e30)
         with self.timer("neighbours"):
             self.sort(state_in)
-            if self.history:
+            if self.integrator.needs_history:
                 self.gather_history(state_in, state_out)
         with self.timer("forces"):
             self.rates(self.sorted.rec)
@@ -306,7 +303,7 @@ class Wcsph(Scheme):
     def reorder_history(self, state: State):
         """Puts ``state``'s Verlet history in the cell order of the last :meth:`sort`, which :meth:`unpack` will
         give the rest of the state (through x and rho, which unpack then overwrites)."""
-        if not self.history:
+        if not self.integrator.needs_history:
             return
         self.gather_history(state, state)
         wp.copy(state.v_prev, state.x)
