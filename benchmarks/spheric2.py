@@ -149,11 +149,18 @@ def main(argv=None):
     p.add_argument("--profile-steps", type=int, default=20, help="synchronised steps for the stage split")
     p.add_argument("--no-compare", action="store_true", help="skip the other integrator and example_sph")
     p.add_argument("--json", help="also write the table as JSON to this file")
+    p.add_argument(
+        "--cells-per-support", type=int, choices=(1, 2, 3), help="cell width support/K instead of the device's choice"
+    )
     args = p.parse_args(argv)
+    from warp_sph import cells
     from warp_sph.simulation import init_warp
 
     init_warp()
     device = wp.get_device(args.device or ("cuda:0" if wp.is_cuda_available() else "cpu"))
+    if args.cells_per_support:
+        kind = "cuda" if device.is_cuda else "cpu"
+        cells.CELLS_PER_SUPPORT[kind] = (args.cells_per_support,) + cells.CELLS_PER_SUPPORT[kind][-1:]
     bench = (device, args.steps, args.warmup)
     rows = [bench_warp_sph(args.dp, args.smoothing_ratio, args.integrator, *bench, args.profile_steps)]
     if not args.no_compare:
@@ -161,7 +168,8 @@ def main(argv=None):
         rows.append(bench_warp_sph(args.dp, args.smoothing_ratio, other, *bench, args.profile_steps))
         rows.append(bench_example_sph(rows[0]["particles"], *bench))
     print(
-        f"SPHERIC Test 2, dp = {args.dp} m, {args.steps} steps after {args.warmup} warm-up, on {device} ({device.name})"
+        f"SPHERIC Test 2, dp = {args.dp} m, {args.steps} steps after {args.warmup} warm-up, on {device} "
+        f"({device.name}), cells of support/{rows[0]['cells_per_support']}"
     )
     cols = [
         ("particles", 10, "d"),

@@ -1,9 +1,13 @@
 """The neighbour structure: particles sorted by the cell of a dense grid, with one start index per cell.
 
-Cells are support/k wide (k = 3, 2 or 1, the finest whose table stays within about two entries per
-particle), so a particle's neighbours lie in a block of (2k + 1)^d cells whose rows are contiguous index
-ranges after the sort. The grid covers the domain and every boundary particle; the run stops if fluid
-leaves the domain, so no particle outlives the grid.
+Cells are support/k wide, so a particle's neighbours lie in a block of (2k + 1)^d cells whose rows are
+contiguous index ranges after the sort. k is the first of the device's choices (:data:`CELLS_PER_SUPPORT`) whose
+table stays within about two entries per particle. Finer cells mean fewer candidates per neighbour but more
+rows to walk: on the CPU the rows cost more than the candidates they save, so k = 2 there (measured on one
+core, support/2 against support/3 cells: SPHERIC Test 2 at h = 2 dp 1.17-1.22x, the hydrostatic tank 1.07x,
+Taylor-Green 1.02x; scenes whose domain is large for their particle count get coarser cells by the table's
+bound either way); the GPU keeps k = 3, its first round's choice. The grid covers the domain and every
+boundary particle; the run stops if fluid leaves the domain, so no particle outlives the grid.
 """
 
 import math
@@ -17,6 +21,13 @@ from warp_sph.kernels.grid import CellGrid
 # Cells per particle allowed before a coarser grid is chosen, and before the domain is refused as too empty.
 _CELLS_PER_PARTICLE = 2
 _MAX_CELLS_PER_PARTICLE = 32
+# The cells per support tried, finest first, by device kind (module docstring).
+CELLS_PER_SUPPORT = {"cpu": (2, 1), "cuda": (3, 2, 1)}
+
+
+def cell_choices(device) -> tuple:
+    """The cells per support radius tried on ``device`` (a Warp device or its name), finest first."""
+    return CELLS_PER_SUPPORT["cuda" if wp.get_device(device).is_cuda else "cpu"]
 
 
 class CellList:
@@ -33,6 +44,8 @@ class CellList:
             ``lower`` and spans one period.
         cells_per_support: Force k (1, 2 or 3) instead of choosing it by the memory budget (tests use this to
             run the neighbour loop on every grid it can get).
+        choices: The k to try, finest first (default: ``cell_choices(device)``); a decomposed run builds its
+            whole-domain grid on the host with the ranks' device's choices.
         align: ``(k, origin)`` of a whole grid (its ``cells_per_support`` and ``origin``) that this one is a part
             of (a rank's slab of a decomposed run): the same cells, taken from the same origin.
         ids: Largest particle id + 1 (default n): the id sort's key range.
@@ -47,7 +60,18 @@ class CellList:
     """
 
     def __init__(
-        self, lower, upper, support, n, dimensions, device, period=None, cells_per_support=None, align=None, ids=None
+        self,
+        lower,
+        upper,
+        support,
+        n,
+        dimensions,
+        device,
+        period=None,
+        cells_per_support=None,
+        align=None,
+        ids=None,
+        choices=None,
     ):
         period = np.zeros(3) if period is None else np.asarray(period, dtype=np.float64)
         periodic = period > 0.0
@@ -63,7 +87,9 @@ class CellList:
             lower = np.where(periodic, lower, whole + first * width)
         span = upper - lower
         budget = max(_CELLS_PER_PARTICLE * n, 4096)
-        for k in (3, 2, 1) if cells_per_support is None else (int(cells_per_support),):
+        if cells_per_support is not None:
+            choices = (int(cells_per_support),)
+        for k in cell_choices(device) if choices is None else choices:
             width = support / k
             dims = [
                 max(1, math.floor(span[a] / width)) if periodic[a] else max(1, math.ceil(span[a] / width))

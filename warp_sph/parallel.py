@@ -238,10 +238,18 @@ class DistributedSimulation(Simulation):
                 period[axis] = 0.0
                 model = dataclasses.replace(model, period=period)
             self._local_model = model
-            from warp_sph.cells import CellList
+            from warp_sph.cells import CellList, cell_choices
 
             # The one-rank grid's cells, so every rank bins and sums as one rank does; cuts on its planes.
-            whole = CellList(*reach(model), model.support, model.n, model.dimensions, "cpu", period=model.period)
+            whole = CellList(
+                *reach(model),
+                model.support,
+                model.n,
+                model.dimensions,
+                "cpu",
+                period=model.period,
+                choices=cell_choices(self.device),
+            )
             self._align = (whole.cells_per_support, whole.origin)
             self.slabs = decompose(
                 self.model, self.scene, self.size, cls.halo_depth_of(self.scene), whole.cells_per_support
