@@ -160,9 +160,9 @@ WALLS = NeighbourPass(
 
 @wp.struct
 class ShiftInputs:
-    """Attributes: dt: the step just taken [s]."""
+    """Attributes: dt: (1,) the step just taken [s]."""
 
-    dt: float
+    dt: wp.array[float]
 
 
 @wp.struct
@@ -232,7 +232,7 @@ def _shift_finish(
 ):
     if not q.active:
         return
-    dr = -(consts.shift * consts.half_support * consts.c0 * inputs.dt) * q.shift_sum
+    dr = -(consts.shift * consts.half_support * consts.c0 * inputs.dt[0]) * q.shift_sum
     if q.div > -0.9 * float(consts.dimensions):
         # Free-surface region: drop the component along the surface normal (-grad C).
         n = wp.normalize(q.grad_c)

@@ -304,17 +304,18 @@ def predict_half_step(
     v_p: wp.array[wp.vec4],
     dvdt: wp.array[wp.vec3],
     drhodt: wp.array[float],
-    half_dt: float,
+    dt: wp.array[float],
     x_rho_out: wp.array[wp.vec4],
     v_p_out: wp.array[wp.vec4],
     reach_out: wp.array[float],
 ):
-    """Symplectic predictor (DualSPHysics): records at t + dt/2 from the rates at t.
+    """Symplectic predictor (DualSPHysics): records at t + dt/2 from the rates at t (``dt[0]`` the step [s]).
 
     ``reach_out[0]`` receives the largest displacement, so the half-step evaluation can reuse the cell
     list built at t by searching that much farther.
     """
     i = wp.tid()
+    half_dt = 0.5 * dt[0]
     a = x_rho[i]
     x = xyz(a)
     v = xyz(v_p[i])
@@ -343,14 +344,16 @@ def correct_full_step(
     x_rho_half: wp.array[wp.vec4],
     dvdt_half: wp.array[wp.vec3],
     drhodt_half: wp.array[float],
-    dt: float,
+    dt_step: wp.array[float],
     x_out: wp.array[wp.vec3],
     v_out: wp.array[wp.vec3],
     rho_out: wp.array[float],
     ids_out: wp.array[int],
 ):
-    """Symplectic corrector: v and x from the rates at t + dt/2; rho = rho^n (2 - eps) / (2 + eps)."""
+    """Symplectic corrector: v and x from the rates at t + dt/2; rho = rho^n (2 - eps) / (2 + eps)
+    (``dt_step[0]`` the step [s])."""
     i = wp.tid()
+    dt = dt_step[0]
     a = x_rho[i]
     x = xyz(a)
     v = xyz(v_p[i])
@@ -378,8 +381,9 @@ def verlet_step(
     rho_prev: wp.array[float],
     dvdt: wp.array[wp.vec3],
     drhodt: wp.array[float],
-    dt: float,
-    euler: int,
+    dt_step: wp.array[float],
+    steps: wp.array[int],
+    euler_every: int,
     x_out: wp.array[wp.vec3],
     v_out: wp.array[wp.vec3],
     rho_out: wp.array[float],
@@ -390,10 +394,14 @@ def verlet_step(
     """Verlet scheme (Verlet 1967, as in DualSPHysics): one force evaluation per step.
 
     v^{n+1} = v^{n-1} + 2 dt a^n, rho^{n+1} = rho^{n-1} + 2 dt D^n, x^{n+1} = x^n + dt v^n + dt^2 a^n / 2;
-    with ``euler`` = 1 (every few steps, to decouple the two interleaved solutions)
-    v^{n+1} = v^n + dt a^n and rho^{n+1} = rho^n + dt D^n.
+    every ``euler_every`` steps (``steps[0]`` taken so far; to decouple the two interleaved solutions)
+    v^{n+1} = v^n + dt a^n and rho^{n+1} = rho^n + dt D^n. ``dt_step[0]`` is the step [s].
     """
     i = wp.tid()
+    dt = dt_step[0]
+    euler = int(0)
+    if steps[0] % euler_every == 0:
+        euler = 1
     a = x_rho[i]
     x = xyz(a)
     v = xyz(v_p[i])

@@ -220,6 +220,10 @@ class DistributedSimulation(Simulation):
 
     # --- set-up --------------------------------------------------------------------------------------
     @property
+    def is_decomposed(self) -> bool:
+        return True
+
+    @property
     def is_root(self) -> bool:
         return self.rank == 0
 

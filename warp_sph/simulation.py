@@ -96,6 +96,8 @@ class Simulation:
         self.scheme.prepare(self.state)
         self.dt = self._stable_dt()
         self.wall_time = 0.0
+        self.device_clock = None  # advance_to on the device clock: None = where it pays (a GPU), True, False
+        self._clock = None
         self.resumed_frame = None
         self.escaped = []  # (time, id, x, v, rho) of each fluid particle removed for leaving the domain
         self.max_speed = 0.0  # fastest fluid speed seen by the checks [m/s]
@@ -227,9 +229,27 @@ class Simulation:
                     device=self.device,
                 )
 
+    @property
+    def is_decomposed(self) -> bool:
+        """Whether this process steps one subdomain of a decomposed run (whose steps exchange with other ranks)."""
+        return False
+
     def advance_to(self, t: float):
-        """Steps until the simulated time reaches ``t`` [s] exactly (the last step is shortened)."""
+        """Steps until the simulated time reaches ``t`` [s] exactly (the last step is shortened).
+
+        With the device clock (:attr:`device_clock`; by default on a GPU where the step can be captured) the
+        steps run as one CUDA graph with the time on the device (:mod:`warp_sph.clock`); otherwise from this
+        loop, which reads the stable dt back every step.
+        """
         start = _time.perf_counter()
+        if self._use_device_clock():
+            steps = self.steps
+            if self._clock.advance_to(t):
+                self.time = max(self.time, t)
+                self.wall_time += _time.perf_counter() - start
+                if self.steps // CHECK_INTERVAL != steps // CHECK_INTERVAL or not math.isfinite(self.dt):
+                    self.check()
+                return
         # Relative tolerance so float round-off never leaves a sliver step.
         while self.time < t * (1.0 - 1e-12) - 1e-15:
             remaining = t - self.time
@@ -238,6 +258,19 @@ class Simulation:
             self.step(limit)
         self.time = max(self.time, t)
         self.wall_time += _time.perf_counter() - start
+
+    def _use_device_clock(self) -> bool:
+        """Whether :meth:`advance_to` runs on the device clock: :attr:`device_clock` True forces it where it
+        applies (tests on the CPU), False never, None (the default) on CUDA devices with conditional graphs."""
+        from warp_sph.clock import DeviceClock
+
+        if self.device_clock is False or not DeviceClock.applies(self):
+            return False
+        if self.device_clock is None and not (self.device.is_cuda and wp.is_conditional_graph_supported()):
+            return False
+        if self._clock is None:
+            self._clock = DeviceClock(self)
+        return True
 
     def run(self, end_time=None, on_frame=None, fps=None, on_sample=None, sample_fps=None):
         """Runs to ``end_time`` [s] (default: the scene's), calling ``on_frame(sim, index)`` at each frame and

@@ -61,13 +61,13 @@ class Symplectic:
         self.s = scheme
         self.mid = Sorted(scheme.n, scheme.device, ids=False)
 
-    def advance(self, state_out: State, dt: float):
+    def advance(self, state_out: State):
         s, mid, srt = self.s, self.mid, self.s.sorted
         with s.timer("integrate"):
             wp.launch(
                 kw.predict_half_step,
                 s.n_active,
-                inputs=[s.consts, srt.rec.x_rho, srt.rec.v_p, s.dvdt, s.drhodt, 0.5 * dt],
+                inputs=[s.consts, srt.rec.x_rho, srt.rec.v_p, s.dvdt, s.drhodt, s.dt_step],
                 outputs=[mid.rec.x_rho, mid.rec.v_p, s.reach],
                 device=s.device,
             )
@@ -77,7 +77,7 @@ class Symplectic:
             wp.launch(
                 kw.correct_full_step,
                 s.n_active,
-                inputs=[s.consts, srt.rec.x_rho, srt.rec.v_p, srt.ids, mid.rec.x_rho, s.dvdt, s.drhodt, dt],
+                inputs=[s.consts, srt.rec.x_rho, srt.rec.v_p, srt.ids, mid.rec.x_rho, s.dvdt, s.drhodt, s.dt_step],
                 outputs=[state_out.x, state_out.v, state_out.rho, state_out.ids],
                 device=s.device,
             )
@@ -92,9 +92,8 @@ class Verlet:
         self.s = scheme
         self.mid = None
 
-    def advance(self, state_out: State, dt: float):
+    def advance(self, state_out: State):
         s, srt = self.s, self.s.sorted
-        euler = 1 if s.steps_taken % VERLET_EULER_EVERY == 0 else 0
         with s.timer("integrate"):
             wp.launch(
                 kw.verlet_step,
@@ -108,8 +107,9 @@ class Verlet:
                     state_out.rho,  # rho^{n-1} likewise
                     s.dvdt,
                     s.drhodt,
-                    dt,
-                    euler,
+                    s.dt_step,
+                    s.step_count,
+                    VERLET_EULER_EVERY,
                 ],
                 outputs=[state_out.x, state_out.v, state_out.rho, state_out.ids, state_out.v_prev, state_out.rho_prev],
                 device=s.device,
@@ -151,6 +151,10 @@ class Wcsph(Scheme):
         self.reach = wp.zeros(1, dtype=float, device=dev)  # how far records moved since they were binned
         self._no_reach = wp.zeros(1, dtype=float, device=dev)
         self._dt_bound = wp.full(1, 1.0e30, dtype=float, device=dev)
+        # The step's dt [s] and the steps taken before it, as the integration kernels read them: written by
+        # the host each step, or by the device clock of a captured run (warp_sph.clock).
+        self.dt_step = wp.zeros(1, dtype=float, device=dev)
+        self.step_count = wp.zeros(1, dtype=int, device=dev)
         # Adami walls' fictitious no-slip velocities, in cell order (one unused entry for other walls).
         self.wall_velocity = wp.zeros(n if self.adami else 1, dtype=wp.vec3, device=dev)
         self._rates_in = kw.RatesInputs()
@@ -173,6 +177,7 @@ class Wcsph(Scheme):
         self._walls_out = kcorr.WallOutputs()
         self._walls_out.wall_velocity = self.wall_velocity
         self._shift_in = kcorr.ShiftInputs()
+        self._shift_in.dt = self.dt_step
         self._wall_force = None  # allocated on the first force probe sample
         self._shift_out = kcorr.ShiftOutputs()
 
@@ -238,12 +243,17 @@ class Wcsph(Scheme):
         return State(self.n, self.device, previous=self.integrator.needs_history)
 
     # --- the step --------------------------------------------------------------------------------------
-    def step(self, state_in: State, state_out: State, dt: float):
+    def step(self, state_in: State, state_out: State, dt: float | None):
         """Advances ``state_in`` by ``dt`` [s] into ``state_out`` (cell-sorted order).
 
         ``state_out`` may be ``state_in`` (the step first copies it, sorted, into scratch); otherwise
-        ``state_in`` is not modified. Also records the stable time step for :meth:`stable_dt`.
+        ``state_in`` is not modified. Also records the stable time step for :meth:`stable_dt`. With ``dt``
+        None the step reads its dt and step count from :attr:`dt_step` and :attr:`step_count`, which the
+        device clock sets (no host value enters the launches, so the step can be captured in a graph).
         """
+        if dt is not None:
+            self.dt_step.fill_(float(dt))
+            self.step_count.fill_(self.steps_taken)
         self._dt_bound.fill_(1.0e30)
         with self.timer("neighbours"):
             self.sort(state_in)
@@ -251,10 +261,10 @@ class Wcsph(Scheme):
                 self.gather_history(state_in, state_out)
         with self.timer("forces"):
             self.rates(self.sorted.rec)
-        self.integrator.advance(state_out, dt)
+        self.integrator.advance(state_out)
         if self.shifting:
             with self.timer("shift"):
-                self.shift(state_out, dt)
+                self.shift(state_out)
         self.steps_taken += 1
         if self.summation:
             with self.timer("density"):
@@ -336,9 +346,8 @@ class Wcsph(Scheme):
                 kcorr.WALLS, self.cells, self.reach, self.consts, rec, self._walls_in, self._walls_out, self.device
             )
 
-    def shift(self, state_out: State, dt: float):
+    def shift(self, state_out: State):
         """Particle shifting of the new state, from the concentration gradient at the step's start."""
-        self._shift_in.dt = float(dt)
         self._shift_out.x, self._shift_out.v = state_out.x, state_out.v
         kn.launch(
             kcorr.SHIFT,

@@ -1,0 +1,76 @@
+"""The device clock (``warp_sph.clock``): advancing with the time and the step on the device, captured into one
+CUDA graph per frame on a GPU, must be the host loop's run bit for bit.
+
+Reference: ``Simulation.advance_to``'s host loop (dt = min(stable dt, the split remainder), time += dt in
+float64, the next dt = min(cfl bound, viscous dt)); the device clock evaluates the same float64 expressions and
+hands the integration kernels the same float32 dt, so positions, velocities, densities, time, dt and the step
+count must be equal, not close.
+"""
+
+import numpy as np
+import pytest
+
+from warp_sph.clock import DeviceClock
+from warp_sph.references import scene_file
+from warp_sph.scene import load_scene
+from warp_sph.simulation import Simulation, SimulationError
+
+
+def _sim(name, device, clock, **solver):
+    scene = load_scene(scene_file(name))
+    for key, value in solver.items():
+        setattr(scene.solver, key, value)
+    sim = Simulation(scene, device=device)
+    sim.device_clock = clock
+    return sim
+
+
+def _state(sim):
+    f = sim.fluid()
+    return sim.time, sim.dt, sim.steps, f["position"], f["velocity"], f["density"]
+
+
+@pytest.mark.parametrize(
+    "name, solver, frames",
+    [
+        ("dam_break_2d", {}, (0.001, 0.002, 0.0025)),  # symplectic, dynamic walls, frames off the step grid
+        ("dam_break_2d", {"integrator": "verlet"}, (0.001, 0.002, 0.0025)),  # the Euler step every 40 steps
+        ("taylor_green_2d", {}, (0.02, 0.05)),  # periodic, laminar viscosity (viscous dt), shifting
+        ("hydrostatic_2d", {}, (0.01,)),  # Adami walls
+    ],
+)
+def test_device_clock_is_the_host_loop_bit_for_bit(name, solver, frames, device):
+    host, dev = _sim(name, device, False, **solver), _sim(name, device, True, **solver)
+    assert DeviceClock.applies(dev)
+    for t in frames:
+        host.advance_to(t)
+        dev.advance_to(t)
+        a, b = _state(host), _state(dev)
+        assert a[:3] == b[:3], f"t = {t}: (time, dt, steps) host {a[:3]} against device clock {b[:3]}"
+        for x, y, what in zip(a[3:], b[3:], ("position", "velocity", "density"), strict=True):
+            np.testing.assert_array_equal(x, y, err_msg=f"{what} at t = {t}")
+    assert dev.steps > 50  # enough steps for the Verlet scheme's Euler step and several frame landings
+
+
+def test_device_clock_stops_at_the_host_loops_collapsed_step():
+    """A dt floor crossed mid-frame stops both loops at the same step with the same message."""
+    probe = _sim("dam_break_2d", "cpu", False)
+    dts = []
+    while probe.time < 0.001:
+        dts.append(probe.step())
+    floor = 0.5 * (dts[0] + min(dts))  # the first step passes it, a later, shorter one does not
+    messages = []
+    for clock in (False, True):
+        sim = _sim("dam_break_2d", "cpu", clock)
+        sim.scene.time.dt_min = floor
+        with pytest.raises(SimulationError, match="time step collapsed") as err:
+            sim.advance_to(0.001)
+        messages.append((str(err.value), sim.steps))
+    assert messages[0] == messages[1] and messages[0][1] > 0
+
+
+def test_device_clock_applies_only_where_a_step_needs_nothing_from_the_host():
+    assert DeviceClock.applies(_sim("dam_break_2d", "cpu", None))
+    assert not DeviceClock.applies(_sim("wavemaker_2d", "cpu", None))  # a moving piston and a damping zone
+    plain = _sim("dam_break_2d", "cpu", None)
+    assert not plain._use_device_clock()  # on the CPU only when asked for

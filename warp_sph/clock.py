@@ -1,0 +1,123 @@
+"""Advancing to a frame with the clock on the device: on a GPU, one CUDA graph per frame.
+
+The host loop of :meth:`Simulation.advance_to` reads the stable dt back after every step (a device
+synchronisation) and launches every kernel of the step from Python. Here the time, the step's dt and the loop
+condition stay on the device (:mod:`warp_sph.kernels.clock`): the loop is ``wp.capture_while`` around one step,
+captured once into a CUDA graph with a conditional node, and replayed for every frame with the frame's time as
+its target. The host reads the clock once per frame. On the CPU the same loop runs directly (it reads its
+condition from host memory), which is how the tests check that the two paths give the same run bit for bit.
+
+It applies where a step needs nothing from the host: one process (no exchange between ranks), no moving walls
+and no damping zones (both take the time from the host), a scheme with device-side step inputs (``dt_step``,
+``step_count``) and no stage timer. Escaped particles are removed and blow-ups reported at the frame (and probe
+sample) boundaries rather than every ``CHECK_INTERVAL`` steps.
+"""
+
+import math
+import warnings
+
+import numpy as np
+import warp as wp
+
+
+class DeviceClock:
+    """The device clock and the captured step loop of one simulation.
+
+    Args:
+        sim: The :class:`~warp_sph.simulation.Simulation` it advances.
+    """
+
+    def __init__(self, sim):
+        from warp_sph.kernels import clock as kc
+
+        self.sim = sim
+        self.kc = kc
+        dev = sim.device
+        self.clock = wp.zeros(kc.CLOCK_SIZE, dtype=wp.float64, device=dev)
+        self.flags = wp.zeros(1, dtype=int, device=dev)
+        self.go = wp.zeros(1, dtype=int, device=dev)
+        self.capture = dev.is_cuda
+        self._graphs = {}  # n_active -> graph
+
+    @staticmethod
+    def applies(sim) -> bool:
+        """Whether ``sim`` can advance with the device clock (module docstring)."""
+        scheme = sim.scheme
+        return (
+            not sim.is_decomposed
+            and sim.motion is None
+            and not sim._damping
+            and hasattr(scheme, "dt_step")
+            and hasattr(scheme, "step_count")
+            and not scheme.timer.enabled
+        )
+
+    def advance_to(self, t: float) -> bool:
+        """Steps ``sim`` until its time reaches ``t`` [s] (the last step shortened to land on it). Returns False,
+        having done nothing, when the step cannot be captured on this device (the caller then runs the host loop).
+        """
+        sim, kc = self.sim, self.kc
+        if not sim.time < t * (1.0 - 1e-12) - 1e-15:
+            return True
+        remaining = t - sim.time
+        limit = remaining if remaining <= sim.dt else min(sim.dt, max(0.5 * remaining, remaining - sim.dt))
+        first = min(sim.dt, limit)
+        if not first >= sim.scene.time.dt_min:
+            sim._fail_dt(first)
+        scheme = sim.scheme
+        start = scheme.steps_taken
+        self.clock.assign(np.array([sim.time, sim.dt, t, 0.0], dtype=np.float64))
+        scheme.step_count.fill_(start)
+        self.flags.zero_()
+        self.go.fill_(1)
+        if self.capture:
+            graph = self._graphs.get(scheme.n_active)
+            if graph is None:
+                graph = self._capture()
+                if graph is None:
+                    return False
+                self._graphs = {scheme.n_active: graph}  # a changed particle count invalidates the others
+            wp.capture_launch(graph)
+        else:
+            wp.capture_while(self.go, self._step)
+        clock = self.clock.numpy()
+        steps = int(scheme.step_count.numpy()[0])
+        flag = int(self.flags.numpy()[0])
+        sim.time, sim.dt = float(clock[kc.TIME]), float(clock[kc.DT])
+        sim.steps += steps - start
+        scheme.steps_taken = steps
+        if flag == kc.FLAG_DT_TOO_SMALL:
+            sim._fail_dt(min(sim.dt, t - sim.time))
+        return True
+
+    def _step(self):
+        sim, kc, scheme = self.sim, self.kc, self.sim.scheme
+        wp.launch(kc.clock_begin, 1, inputs=[self.clock], outputs=[scheme.dt_step], device=sim.device)
+        scheme.step(sim.state, sim.state, None)
+        viscous = scheme.viscous_dt if math.isfinite(scheme.viscous_dt) else 1.0e300
+        wp.launch(
+            kc.clock_end,
+            1,
+            inputs=[
+                wp.float64(scheme.cfl),
+                wp.float64(viscous),
+                wp.float64(sim.scene.time.dt_min),
+                scheme._dt_bound,
+                self.clock,
+            ],
+            outputs=[scheme.step_count, self.flags, self.go],
+            device=sim.device,
+        )
+
+    def _capture(self):
+        """The step loop as a CUDA graph, or None (with one warning) where capture fails on this device."""
+        try:
+            with wp.ScopedCapture(device=self.sim.device) as capture:
+                wp.capture_while(self.go, self._step)
+            return capture.graph
+        except Exception as err:  # noqa: BLE001 (any driver or Warp refusal: fall back to the host loop)
+            warnings.warn(
+                f"the step could not be captured in a CUDA graph ({err}); stepping from the host", stacklevel=3
+            )
+            self.sim.device_clock = False
+            return None
