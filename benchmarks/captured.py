@@ -39,8 +39,8 @@ def advance(name, device, clock, frames, fps, dp):
         sim.advance_to(k / fps)
     wp.synchronize_device(sim.device)
     elapsed = time.perf_counter() - start
-    used = sim._clock is not None and sim.device_clock is not False
-    return sim, (sim.steps - steps) / elapsed, used
+    graph = bool(sim.device_clock) and sim._clock is not None and bool(sim._clock._graphs)
+    return sim, (sim.steps - steps) / elapsed, graph
 
 
 def main(argv=None):
@@ -57,20 +57,19 @@ def main(argv=None):
 
     init_warp()
     device = args.device or ("cuda:0" if wp.is_cuda_available() else "cpu")
-    # On the CPU the device clock runs uncaptured (forced on); on a GPU the default chooses it.
-    clock = True if wp.get_device(device).is_cpu else None
+    clock = True  # on the CPU the device clock runs uncaptured, on a GPU as one graph per frame
     print(f"{args.frames} frames at {args.fps:g} fps after one untimed frame, on {device}")
-    print("scene             particles  host steps/s  captured steps/s  speed-up  clock used  bit for bit")
+    print("scene             particles  host steps/s  clock steps/s  speed-up  one graph  bit for bit")
     for name in args.scenes:
         host, host_rate, _ = advance(name, device, False, args.frames, args.fps, args.dp)
-        dev, dev_rate, used = advance(name, device, clock, args.frames, args.fps, args.dp)
+        dev, dev_rate, graph = advance(name, device, clock, args.frames, args.fps, args.dp)
         same = host.steps == dev.steps and all(
             np.array_equal(a, b) for a, b in zip(host.fluid().values(), dev.fluid().values(), strict=True)
         )
         n = host.n_fluid + host.n_boundary
         print(
-            f"{name:16s}  {n:9d}  {host_rate:12.1f}  {dev_rate:16.1f}  {dev_rate / host_rate:7.2f}x  "
-            f"{str(used):>10s}  {str(same):>11s}"
+            f"{name:16s}  {n:9d}  {host_rate:12.1f}  {dev_rate:13.1f}  {dev_rate / host_rate:7.2f}x  "
+            f"{str(graph):>9s}  {str(same):>11s}"
         )
     return 0
 

@@ -70,7 +70,7 @@ def test_device_clock_stops_at_the_host_loops_collapsed_step():
 
 
 def test_device_clock_applies_only_where_a_step_needs_nothing_from_the_host():
-    assert DeviceClock.applies(_sim("dam_break_2d", "cpu", None))
-    assert not DeviceClock.applies(_sim("wavemaker_2d", "cpu", None))  # a moving piston and a damping zone
-    plain = _sim("dam_break_2d", "cpu", None)
-    assert not plain._use_device_clock()  # on the CPU only when asked for
+    assert DeviceClock.applies(_sim("dam_break_2d", "cpu", True))
+    moving = _sim("wavemaker_2d", "cpu", True)  # a moving piston and a damping zone: they read the host's time
+    assert not DeviceClock.applies(moving) and not moving._use_device_clock()
+    assert not _sim("dam_break_2d", "cpu", False)._use_device_clock()  # off by default

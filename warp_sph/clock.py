@@ -7,7 +7,9 @@ captured once into a CUDA graph with a conditional node, and replayed for every 
 its target. The host reads the clock once per frame. On the CPU the same loop runs directly (it reads its
 condition from host memory), which is how the tests check that the two paths give the same run bit for bit.
 
-It applies where a step needs nothing from the host: one process (no exchange between ranks), no moving walls
+It is off by default (``Simulation.device_clock = True`` turns it on) until the captured loop has been checked
+on a GPU against the host loop (``pytest -k cuda tests/test_clock.py``). It applies where a step needs nothing
+from the host: one process (no exchange between ranks), no moving walls
 and no damping zones (both take the time from the host), a scheme with device-side step inputs (``dt_step``,
 ``step_count``) and no stage timer. Escaped particles are removed and blow-ups reported at the frame (and probe
 sample) boundaries rather than every ``CHECK_INTERVAL`` steps.
@@ -36,7 +38,7 @@ class DeviceClock:
         self.clock = wp.zeros(kc.CLOCK_SIZE, dtype=wp.float64, device=dev)
         self.flags = wp.zeros(1, dtype=int, device=dev)
         self.go = wp.zeros(1, dtype=int, device=dev)
-        self.capture = dev.is_cuda
+        self.capture = dev.is_cuda and wp.is_conditional_graph_supported()
         self._graphs = {}  # n_active -> graph
 
     @staticmethod

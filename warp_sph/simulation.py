@@ -96,7 +96,7 @@ class Simulation:
         self.scheme.prepare(self.state)
         self.dt = self._stable_dt()
         self.wall_time = 0.0
-        self.device_clock = None  # advance_to on the device clock: None = where it pays (a GPU), True, False
+        self.device_clock = False  # advance_to on the device clock (warp_sph.clock), where it applies
         self._clock = None
         self.resumed_frame = None
         self.escaped = []  # (time, id, x, v, rho) of each fluid particle removed for leaving the domain
@@ -237,9 +237,9 @@ class Simulation:
     def advance_to(self, t: float):
         """Steps until the simulated time reaches ``t`` [s] exactly (the last step is shortened).
 
-        With the device clock (:attr:`device_clock`; by default on a GPU where the step can be captured) the
-        steps run as one CUDA graph with the time on the device (:mod:`warp_sph.clock`); otherwise from this
-        loop, which reads the stable dt back every step.
+        With the device clock (:attr:`device_clock` True) the steps run with the time on the device, on a GPU
+        as one CUDA graph (:mod:`warp_sph.clock`); otherwise from this loop, which reads the stable dt back
+        every step.
         """
         start = _time.perf_counter()
         if self._use_device_clock():
@@ -260,13 +260,12 @@ class Simulation:
         self.wall_time += _time.perf_counter() - start
 
     def _use_device_clock(self) -> bool:
-        """Whether :meth:`advance_to` runs on the device clock: :attr:`device_clock` True forces it where it
-        applies (tests on the CPU), False never, None (the default) on CUDA devices with conditional graphs."""
+        """Whether :meth:`advance_to` runs on the device clock: where :attr:`device_clock` is True and the step
+        needs nothing from the host (``DeviceClock.applies``). Off by default until the captured loop has been
+        checked on a GPU (``tests/test_clock.py`` under ``-k cuda``); on the CPU it runs uncaptured."""
         from warp_sph.clock import DeviceClock
 
-        if self.device_clock is False or not DeviceClock.applies(self):
-            return False
-        if self.device_clock is None and not (self.device.is_cuda and wp.is_conditional_graph_supported()):
+        if not self.device_clock or not DeviceClock.applies(self):
             return False
         if self._clock is None:
             self._clock = DeviceClock(self)
