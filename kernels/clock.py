@@ -23,8 +23,8 @@ FLAG_NONFINITE = wp.constant(2)
 @wp.func
 def step_to(time: wp.float64, dt: wp.float64, target: wp.float64):
     """The step from ``time`` with stable step ``dt`` towards ``target`` [s]: dt, shortened to land on the target.
-    As the host loop (``Simulation.advance_to``) does, a remainder a little over one step is split evenly, so no
-    sliver of a step is left."""
+    The host's ``warp_sph.simulation.step_towards``, in float64 on the device: a remainder a little over one step
+    is split evenly, so no sliver of a step is left."""
     remaining = target - time
     limit = remaining
     if remaining > dt:
@@ -60,7 +60,7 @@ def clock_end(
     dt = wp.min(cfl * wp.float64(bound[0]), viscous_dt)
     clock[DT] = dt
     go = int(1)
-    if not (time < clock[TARGET] * wp.float64(1.0 - 1.0e-12) - wp.float64(1.0e-15)):
+    if not (time < clock[TARGET] * wp.float64(1.0 - 1.0e-12) - wp.float64(1.0e-15)):  # simulation.before
         go = 0
     if not wp.isfinite(dt):
         flags_out[0] = FLAG_NONFINITE

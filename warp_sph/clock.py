@@ -21,6 +21,8 @@ import warnings
 import numpy as np
 import warp as wp
 
+from warp_sph.simulation import before, step_towards
+
 
 class DeviceClock:
     """The device clock and the captured step loop of one simulation.
@@ -59,11 +61,9 @@ class DeviceClock:
         having done nothing, when the step cannot be captured on this device (the caller then runs the host loop).
         """
         sim, kc = self.sim, self.kc
-        if not sim.time < t * (1.0 - 1e-12) - 1e-15:
+        if not before(sim.time, t):
             return True
-        remaining = t - sim.time
-        limit = remaining if remaining <= sim.dt else min(sim.dt, max(0.5 * remaining, remaining - sim.dt))
-        first = min(sim.dt, limit)
+        first = step_towards(sim.time, sim.dt, t)
         if not first >= sim.scene.time.dt_min:
             sim._fail_dt(first)
         scheme = sim.scheme
@@ -89,7 +89,7 @@ class DeviceClock:
         sim.steps += steps - start
         scheme.steps_taken = steps
         if flag == kc.FLAG_DT_TOO_SMALL:
-            sim._fail_dt(min(sim.dt, t - sim.time))
+            sim._fail_dt(step_towards(sim.time, sim.dt, t))
         return True
 
     def _step(self):

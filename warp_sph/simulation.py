@@ -17,6 +17,21 @@ from warp_sph.scene import Scene, SceneError, load_scene
 CHECK_INTERVAL = 25
 
 
+def before(time: float, t: float) -> bool:
+    """Whether ``time`` [s] is still short of ``t`` [s] (a relative tolerance, so float round-off never leaves a
+    sliver step)."""
+    return time < t * (1.0 - 1e-12) - 1e-15
+
+
+def step_towards(time: float, dt: float, t: float) -> float:
+    """The step [s] from ``time`` towards ``t`` with stable step ``dt``: dt, shortened to land on ``t``; a
+    remainder a little over one step is split evenly, to avoid a tiny last step. The device clock evaluates the
+    same expression (``kernels.clock.step_to``)."""
+    remaining = t - time
+    limit = remaining if remaining <= dt else min(dt, max(0.5 * remaining, remaining - dt))
+    return min(dt, limit)
+
+
 class SimulationError(RuntimeError):
     """The run became unphysical (non-finite values, fluid leaving the domain, a collapsing time step)."""
 
@@ -242,22 +257,16 @@ class Simulation:
         every step.
         """
         start = _time.perf_counter()
-        if self._use_device_clock():
-            steps = self.steps
-            if self._clock.advance_to(t):
-                self.time = max(self.time, t)
-                self.wall_time += _time.perf_counter() - start
-                if self.steps // CHECK_INTERVAL != steps // CHECK_INTERVAL or not math.isfinite(self.dt):
-                    self.check()
-                return
-        # Relative tolerance so float round-off never leaves a sliver step.
-        while self.time < t * (1.0 - 1e-12) - 1e-15:
-            remaining = t - self.time
-            # Split the remainder evenly when it is a little over one step, to avoid a tiny last step.
-            limit = remaining if remaining <= self.dt else min(self.dt, max(0.5 * remaining, remaining - self.dt))
-            self.step(limit)
+        steps = self.steps
+        on_device = self._use_device_clock() and self._clock.advance_to(t)
+        if not on_device:
+            while before(self.time, t):
+                self.step(step_towards(self.time, self.dt, t))
         self.time = max(self.time, t)
         self.wall_time += _time.perf_counter() - start
+        # The device loop checks nothing on the host: do here what the host loop's step does every CHECK_INTERVAL.
+        if on_device and (self.steps // CHECK_INTERVAL != steps // CHECK_INTERVAL or not math.isfinite(self.dt)):
+            self.check()
 
     def _use_device_clock(self) -> bool:
         """Whether :meth:`advance_to` runs on the device clock: where :attr:`device_clock` is True and the step
