@@ -39,7 +39,7 @@ def advance(name, device, clock, frames, fps, dp):
         sim.advance_to(k / fps)
     wp.synchronize_device(sim.device)
     elapsed = time.perf_counter() - start
-    graph = bool(sim.device_clock) and sim._clock is not None and bool(sim._clock._graphs)
+    graph = bool(sim.device_clock) and sim.captured_step
     return sim, (sim.steps - steps) / elapsed, graph
 
 

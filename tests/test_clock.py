@@ -9,6 +9,7 @@ count must be equal, not close.
 
 import numpy as np
 import pytest
+import warp as wp
 
 from warp_sph.clock import DeviceClock
 from warp_sph.references import scene_file
@@ -50,6 +51,9 @@ def test_device_clock_is_the_host_loop_bit_for_bit(name, solver, frames, device)
         for x, y, what in zip(a[3:], b[3:], ("position", "velocity", "density"), strict=True):
             np.testing.assert_array_equal(x, y, err_msg=f"{what} at t = {t}")
     assert dev.steps > 50  # enough steps for the Verlet scheme's Euler step and several frame landings
+    # The steps ran from a CUDA graph exactly where one can be captured (CUDA with conditional nodes).
+    assert dev.captured_step == (dev.device.is_cuda and wp.is_conditional_graph_supported())
+    assert not host.captured_step
 
 
 def test_device_clock_stops_at_the_host_loops_collapsed_step():

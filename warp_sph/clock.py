@@ -43,6 +43,11 @@ class DeviceClock:
         self.capture = dev.is_cuda and wp.is_conditional_graph_supported()
         self._graphs = {}  # n_active -> graph
 
+    @property
+    def captured(self) -> bool:
+        """Whether the step loop is held as a CUDA graph (False on the CPU and where capture failed)."""
+        return bool(self._graphs)
+
     @staticmethod
     def applies(sim) -> bool:
         """Whether ``sim`` can advance with the device clock (module docstring)."""

@@ -268,6 +268,11 @@ class Simulation:
         if on_device and (self.steps // CHECK_INTERVAL != steps // CHECK_INTERVAL or not math.isfinite(self.dt)):
             self.check()
 
+    @property
+    def captured_step(self) -> bool:
+        """Whether :meth:`advance_to` replays its steps from a CUDA graph (the device clock, captured)."""
+        return self._clock is not None and self._clock.captured
+
     def _use_device_clock(self) -> bool:
         """Whether :meth:`advance_to` runs on the device clock: where :attr:`device_clock` is True and the step
         needs nothing from the host (``DeviceClock.applies``). Off by default until the captured loop has been
