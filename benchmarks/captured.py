@@ -39,8 +39,7 @@ def advance(name, device, clock, frames, fps, dp):
         sim.advance_to(k / fps)
     wp.synchronize_device(sim.device)
     elapsed = time.perf_counter() - start
-    graph = bool(sim.device_clock) and sim.captured_step
-    return sim, (sim.steps - steps) / elapsed, graph
+    return sim, (sim.steps - steps) / elapsed, sim.captured_step
 
 
 def main(argv=None):

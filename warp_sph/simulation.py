@@ -270,8 +270,8 @@ class Simulation:
 
     @property
     def captured_step(self) -> bool:
-        """Whether :meth:`advance_to` replays its steps from a CUDA graph (the device clock, captured)."""
-        return self._clock is not None and self._clock.captured
+        """Whether :meth:`advance_to` replays its steps from a CUDA graph (the device clock on, and captured)."""
+        return bool(self.device_clock) and self._clock is not None and self._clock.captured
 
     def _use_device_clock(self) -> bool:
         """Whether :meth:`advance_to` runs on the device clock: where :attr:`device_clock` is True and the step
