@@ -26,8 +26,11 @@ def _still_water(dp, depth=0.3, width=0.3):
     )
 
 
-def test_still_water_stays_still_and_hydrostatic(device):
-    """Tank of depth H = 0.3 m at dp = H/20. Reference: p(y) = rho0 g (H - y) (hydrostatics).
+@pytest.mark.parametrize("dp", [0.015, 0.3 / 20.5], ids=["H/20", "H/20.5"])
+def test_still_water_stays_still_and_hydrostatic(dp, device):
+    """Tank of depth H = 0.3 m at dp = H/20, and at dp = H/20.5, which the block fills with 20 layers at H/20:
+    the mass must be rho0 times that lattice's cell, 5 % more than rho0 dp^2 (measured per-particle mean error
+    1.2 % at 1 s; 4.2 % with m = rho0 dp^2). Reference: p(y) = rho0 g (H - y) (hydrostatics).
 
     After 1 s (about 6 sqrt(H/g), when the start-up transient of the lattice has passed). Single particles
     carry WCSPH's acoustic pressure noise, so the profile is compared as a probe sees it: the mean pressure
@@ -37,7 +40,7 @@ def test_still_water_stays_still_and_hydrostatic(device):
     column). No particle may enter a wall; no particle may be lost or duplicated by the reordering (the
     particles have equal, constant masses, so this is mass conservation).
     """
-    H, dp = 0.3, 0.015
+    H = 0.3
     sim = Simulation(_still_water(dp, H), device=device)
     n0 = sim.n_fluid
     for t in (1.0, 1.25, 1.5):

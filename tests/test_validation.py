@@ -60,7 +60,7 @@ def test_spheric2_writes_gauges_ci(tmp_path):
     """SPHERIC Test 2 at a very coarse dp = 0.1 m to t = 1.5 s against the MARIN experiment: the run completes
     without an escaped particle, probes.csv holds the four height gauges and the two wall sensors (filtered
     and raw) at 1 kHz, and the comparison's metrics come out as measured at this spacing (bounds about twice
-    the measured error): H4, the still column's fall, within 4 cm on average (measured 1.9 cm); the front
+    the measured error): H4, the still column's fall, within 4 cm on average (measured 2.3 cm); the front
     wets H3 inside the experiment's bracket (0.2-0.42 s; measured 0.31 s); P1's pressure rise within 0.17 s
     of the experiment's 0.396 s (measured 0.086 s late: at dp = 0.1 m the surge is 2 particles deep)."""
     import csv
@@ -155,16 +155,17 @@ def test_dam_break_walls_hold_at_a_80(tmp_path):
 def test_spheric2_validation_resolution(tmp_path):
     """SPHERIC Test 2 at dp = 0.04 m (the finest spacing whose run fits CI's budget, about 18 minutes) to
     t = 1.5 s against the MARIN experiment. Bounds about twice what was measured at this spacing (the
-    issue's 2 cm target is for dp = 0.025 m): mean absolute height error H1 7 cm (measured 3.4), H2 4 cm
-    (1.8), H3 7 cm (3.6), H4 2 cm (1.0); P1's rise within 0.09 s of the experiment's 0.396 s (measured 0.045 s
-    late); no escaped particle."""
+    issue's 2 cm target is for dp = 0.025 m): mean absolute height error H1 7 cm (measured 3.5), H2 6.5 cm
+    (3.2), H3 8 cm (4.0), H4 3 cm (1.4); P1's rise within 0.09 s of the experiment's 0.396 s (measured 0.044 s
+    late); no escaped particle. (With m = rho0 dp^3 instead of the lattice cell's 0.973 dp^3 it measured 3.4,
+    1.8, 3.6, 1.0 cm and 0.045 s.)"""
     sim, _rows, metrics = _case("spheric2_3d", 25, "cpu", tmp_path)
     print(metrics)
 
     def metric(prefix):
         return next(v for name, v, _t in metrics if name.startswith(prefix))
 
-    for gauge, bound in (("H1", 0.07), ("H2", 0.04), ("H3", 0.07), ("H4", 0.02)):
+    for gauge, bound in (("H1", 0.07), ("H2", 0.065), ("H3", 0.08), ("H4", 0.03)):
         assert metric(f"{gauge}: mean absolute") < bound, gauge
     assert metric("P1: impact") < 0.09
     assert sim.time == pytest.approx(1.5) and len(sim.escaped) == 0

@@ -4,7 +4,9 @@ Particle layout: fluid first, then boundary particles. Every block (fluid block,
 is filled with n = round(L / dp) particles per axis at spacing s = L / n, centred in their cells
 (``min + (i + 1/2) s``), so a block is filled from face to face whatever its size; s differs from dp by at
 most dp / (2n). A tank's wall layers continue its inside lattice outward, the first one half a spacing
-outside each inside face, so fluid that fills a tank meets its walls at the spacing it has inside.
+outside each inside face, so fluid that fills a tank meets its walls at the spacing it has inside. Every
+particle's mass is rho0 times the fluid's lattice cell (prod s, not dp^d), so a block starts at rest density
+on the spacing it is filled at (:func:`_fluid_cell`).
 """
 
 import math
@@ -29,6 +31,27 @@ def _lattice(lo, hi, dp, dims):
     axes = [lo[a] + (np.arange(counts[a]) + 0.5) * spacing[a] for a in range(dims)]
     grid = np.meshgrid(*axes, indexing="ij")
     return np.stack([g.ravel() for g in grid], axis=1)
+
+
+def _fluid_cell(cell: np.ndarray, block_id: np.ndarray, dp: float, d: int, log: list) -> float:
+    """The volume [m^d] every fluid particle stands for: the mean of the lattice cells the particles start in
+    (``cell``, (n_fluid,), per particle), so that m = rho0 V makes a block's summation density rho0 on the
+    spacing it is filled at (within dp / (2 n) of dp per axis), not on dp. With m = rho0 dp^d a block of
+    20 layers at H / 20 for dp = H / 20.5 holds 5 % more water than its mass, and its still pressure reads
+    up to 5 % of rho0 g H off. Blocks on different cells share one mass: the run's log says by how much
+    each one's density is then off."""
+    if len(cell) == 0:
+        return dp**d
+    mean = float(np.mean(cell))
+    for b in np.unique(block_id):
+        own = float(cell[block_id == b][0])
+        if abs(own / mean - 1.0) > 1e-3:
+            log.append(
+                f"fluid_blocks[{b}] starts at {100.0 * (mean / own - 1.0):+.2f} % of rest density: its lattice cell "
+                f"({own:.4g} m^{d}) differs from the fluid's mean ({mean:.4g}); a particle_spacing dividing every "
+                "block's size gives them one cell"
+            )
+    return mean
 
 
 def _index_lattice(lo_index, hi_index, dims):
@@ -300,17 +323,19 @@ def build(scene: Scene) -> Model:
     g = np.array(scene.gravity, dtype=np.float64)
     rho0 = scene.material.density
 
-    fluid, vel, top, blocks, block_id, p_field = [], [], [], [], [], []
+    fluid, vel, top, blocks, block_id, p_field, cell = [], [], [], [], [], [], []
     log = []
     for bi, blk in enumerate(scene.fluid_blocks):
         if blk.type == "mesh":
             pts = _mesh_particles(scene, blk, f"fluid_blocks[{bi}]", dp, log=log)
             lo, hi = pts.min(axis=0) - 0.5 * dp, pts.max(axis=0) + 0.5 * dp  # the lattice cells it fills
             v_field, p_blk = np.zeros_like(pts), np.zeros(len(pts))
+            cell.append(np.full(len(pts), dp**d))
         else:
             lo, hi = np.array(blk.min), np.array(blk.max)
             pts = _lattice(lo, hi, dp, d)
             v_field, p_blk = velocity_field(blk.velocity_field, pts, rho0)
+            cell.append(np.full(len(pts), float(np.prod(_fit(lo, hi, dp)[1]))))
         fluid.append(pts)
         vel.append(np.tile(np.array(blk.velocity), (len(pts), 1)) + v_field)
         p_field.append(p_blk)
@@ -322,6 +347,7 @@ def build(scene: Scene) -> Model:
     p_field = np.concatenate(p_field)
     vel = np.concatenate(vel)
     top = np.concatenate(top)
+    cell = np.concatenate(cell)
 
     bodies = []
     bnd = _boundary_particles(scene, dp, layers_auto, log, bodies)
@@ -338,6 +364,7 @@ def build(scene: Scene) -> Model:
             log.append(f"{mesh.label} displaces {int(np.count_nonzero(out & keep))} fluid particles")
         keep &= ~out
     fluid, vel, top, block_id, p_field = fluid[keep], vel[keep], top[keep], block_id[keep], p_field[keep]
+    mass = rho0 * _fluid_cell(cell[keep], block_id, dp, d, log)
     clash = near(fluid, bnd, 0.5 * dp)
     if np.any(clash):
         k = int(np.argmax(clash))
@@ -375,7 +402,7 @@ def build(scene: Scene) -> Model:
         dp=dp,
         h=h,
         support=support,
-        mass=rho0 * dp**d,
+        mass=mass,
         rho0=rho0,
         c0=c0,
         b_tait=b_tait,

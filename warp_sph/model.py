@@ -29,7 +29,8 @@ class Model:
         dp: Particle spacing [m].
         h: Smoothing length [m] (the kernel's own; see ``half_support`` for the scheme's length scale).
         support: Kernel support radius [m].
-        mass: Particle mass rho0 dp^d [kg].
+        mass: Particle mass rho0 V [kg], V the mean lattice cell the fluid starts on (dp^d when dp divides every
+            fluid block; a block of n spacings s = L / n per axis has the cell prod(s)).
         rho0: Reference density [kg/m^3].
         c0: Reference speed of sound [m/s].
         b_tait: Tait stiffness rho0 c0^2 / GAMMA [Pa].
@@ -41,7 +42,8 @@ class Model:
         body_force: Any other constant acceleration, 3-vector [m/s^2].
         period: Domain length along each periodic axis, 0 along the others (3-vector) [m].
         c0_reason: How the sound speed was chosen (printed and written to run.json).
-        geometry_log: One line per body sampled from a mesh (triangles, particles, seconds), for the run's log.
+        geometry_log: One line per body sampled from a mesh (triangles, particles, seconds), and one per fluid
+            block whose lattice cell is not the fluid's mean (its starting density), for the run's log.
         bodies: Boundary name -> its particles' id range (first, end), for force probes.
         swept: (lower, upper) corners (3,) of every place moving walls reach by time.end [m], or None.
     """
