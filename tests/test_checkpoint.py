@@ -96,6 +96,9 @@ def test_stopped_run_leaves_a_readable_series(tmp_path, sig):
         stderr=subprocess.PIPE,
         text=True,
         env=CLI_ENV,
+        # The run must see Ctrl-C as a terminal gives it, whatever this test's own launcher ignores (a shell's
+        # background job starts with SIGINT ignored, and a child inherits that).
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     deadline = time.time() + 120
     while time.time() < deadline:
