@@ -33,18 +33,18 @@ def _lattice(lo, hi, dp, dims):
     return np.stack([g.ravel() for g in grid], axis=1)
 
 
-def _fluid_cell(cell: np.ndarray, block_id: np.ndarray, dp: float, d: int, log: list) -> float:
+def _fluid_cell(cells: np.ndarray, block_id: np.ndarray, d: int, log: list) -> float:
     """The volume [m^d] every fluid particle stands for: the mean of the lattice cells the particles start in
-    (``cell``, (n_fluid,), per particle), so that m = rho0 V makes a block's summation density rho0 on the
-    spacing it is filled at (within dp / (2 n) of dp per axis), not on dp. With m = rho0 dp^d a block of
-    20 layers at H / 20 for dp = H / 20.5 holds 5 % more water than its mass, and its still pressure reads
-    up to 5 % of rho0 g H off. Blocks on different cells share one mass: the run's log says by how much
-    each one's density is then off."""
-    if len(cell) == 0:
-        return dp**d
-    mean = float(np.mean(cell))
+    (``cells``: each fluid block's cell; ``block_id``: (n_fluid,) each particle's block), so that m = rho0 V
+    makes a block's summation density rho0 on the spacing it is filled at (within dp / (2 n) of dp per axis),
+    not on dp. With m = rho0 dp^d a block of 20 layers at H / 20 for dp = H / 20.5 holds 5 % more water than
+    its mass, and its still pressure reads up to 5 % of rho0 g H off. Blocks on different cells share one
+    mass: the run's log says by how much each one's density is then off."""
+    if len(block_id) == 0:
+        return float(np.mean(cells))
+    mean = float(np.mean(cells[block_id]))
     for b in np.unique(block_id):
-        own = float(cell[block_id == b][0])
+        own = float(cells[b])
         if abs(own / mean - 1.0) > 1e-3:
             log.append(
                 f"fluid_blocks[{b}] starts at {100.0 * (mean / own - 1.0):+.2f} % of rest density: its lattice cell "
@@ -323,19 +323,19 @@ def build(scene: Scene) -> Model:
     g = np.array(scene.gravity, dtype=np.float64)
     rho0 = scene.material.density
 
-    fluid, vel, top, blocks, block_id, p_field, cell = [], [], [], [], [], [], []
+    fluid, vel, top, blocks, block_id, p_field, cells = [], [], [], [], [], [], []
     log = []
     for bi, blk in enumerate(scene.fluid_blocks):
         if blk.type == "mesh":
             pts = _mesh_particles(scene, blk, f"fluid_blocks[{bi}]", dp, log=log)
             lo, hi = pts.min(axis=0) - 0.5 * dp, pts.max(axis=0) + 0.5 * dp  # the lattice cells it fills
             v_field, p_blk = np.zeros_like(pts), np.zeros(len(pts))
-            cell.append(np.full(len(pts), dp**d))
+            cells.append(dp**d)
         else:
             lo, hi = np.array(blk.min), np.array(blk.max)
             pts = _lattice(lo, hi, dp, d)
             v_field, p_blk = velocity_field(blk.velocity_field, pts, rho0)
-            cell.append(np.full(len(pts), float(np.prod(_fit(lo, hi, dp)[1]))))
+            cells.append(float(np.prod(_fit(lo, hi, dp)[1])))
         fluid.append(pts)
         vel.append(np.tile(np.array(blk.velocity), (len(pts), 1)) + v_field)
         p_field.append(p_blk)
@@ -347,7 +347,6 @@ def build(scene: Scene) -> Model:
     p_field = np.concatenate(p_field)
     vel = np.concatenate(vel)
     top = np.concatenate(top)
-    cell = np.concatenate(cell)
 
     bodies = []
     bnd = _boundary_particles(scene, dp, layers_auto, log, bodies)
@@ -364,7 +363,7 @@ def build(scene: Scene) -> Model:
             log.append(f"{mesh.label} displaces {int(np.count_nonzero(out & keep))} fluid particles")
         keep &= ~out
     fluid, vel, top, block_id, p_field = fluid[keep], vel[keep], top[keep], block_id[keep], p_field[keep]
-    mass = rho0 * _fluid_cell(cell[keep], block_id, dp, d, log)
+    mass = rho0 * _fluid_cell(np.array(cells), block_id, d, log)
     clash = near(fluid, bnd, 0.5 * dp)
     if np.any(clash):
         k = int(np.argmax(clash))
