@@ -4,9 +4,12 @@ R ranks of the same scene, in one run; prints a table and asserts nothing.
     python benchmarks/scaling.py [--scene dam_break_3d] [--dp 0.028] [--ranks 1 2] [--steps 30] [--repeat 2]
 
 For each rank count it starts ``mpiexec -n R`` on this script's worker, which builds the scene (the given
-spacing), takes ``--warmup`` untimed steps (compilation), then ``--steps`` timed ones, and reports: particles,
-seconds per step, particle-steps per second, speed-up over one rank, halo particles per rank, the share of
-the step spent exchanging, and the load imbalance (slowest rank's compute time over the mean).
+spacing), takes ``--warmup`` untimed steps (default 105: compilation, and the balance checks at steps 50 and
+100, where the cuts move to the measured cost, as in any long run), then ``--steps`` timed ones, and reports:
+particles, seconds per step, particle-steps per second, speed-up over one rank, halo particles per rank, the
+share of the step spent exchanging, and the load imbalance (slowest rank's compute time over the mean). On
+the CPU it also starts R independent one-rank runs side by side: their summed throughput over one run alone
+is what the machine allows R ranks (shared memory bandwidth, and a virtual machine's cores), printed last.
 
 The issue's target: on 2 CPU ranks of a 2-core machine at about 10^5 particles (dam_break_3d at dp = 0.028 m:
 31.8 k fluid + 67.6 k boundary particles), at least 1.8x one rank's throughput. On DualSPHysics' own
@@ -80,7 +83,7 @@ def main(argv=None):
     p.add_argument("--dp", type=float, default=None, help="particle spacing [m] (default: 0.028 for dam_break_3d)")
     p.add_argument("--ranks", type=int, nargs="+", default=[1, 2])
     p.add_argument("--steps", type=int, default=30)
-    p.add_argument("--warmup", type=int, default=3)
+    p.add_argument("--warmup", type=int, default=105)
     p.add_argument("--device", default="cpu")
     p.add_argument("--repeat", type=int, default=2, help="runs per rank count, alternated; the fastest is kept")
     p.add_argument("--json", help="also write the rows as JSON to this file")
@@ -92,9 +95,18 @@ def main(argv=None):
         return worker(args)
     mpiexec = shutil.which("mpiexec")
     best = {}
-    for r in [r for _ in range(args.repeat) for r in args.ranks]:  # alternated, so drifts hit every count
-        cmd = [sys.executable, __file__, "--worker", "--scene", args.scene, "--steps", str(args.steps)]
-        cmd += ["--warmup", str(args.warmup), "--device", args.device] + (["--dp", str(args.dp)] if args.dp else [])
+    alone = {}  # independent one-rank runs side by side: seconds per step of each, the fastest set kept
+    wide = max(args.ranks)
+    worker_cmd = [sys.executable, __file__, "--worker", "--scene", args.scene, "--steps", str(args.steps)]
+    worker_cmd += ["--warmup", str(args.warmup), "--device", args.device] + (["--dp", str(args.dp)] if args.dp else [])
+    counts = args.ranks + (["alone"] if wide > 1 and args.device == "cpu" else [])
+    for r in [r for _ in range(args.repeat) for r in counts]:  # alternated, so drifts hit every count
+        cmd = list(worker_cmd)
+        if r == "alone":
+            times = _side_by_side(cmd, wide)
+            if times and (not alone or max(times) < max(alone["times"])):
+                alone = {"times": times}
+            continue
         if r > 1:
             if mpiexec is None:
                 print(f"{r} ranks: skipped, no mpiexec (pip install -e '.[mpi]')")
@@ -128,12 +140,31 @@ def main(argv=None):
             f"{sum(halo) / len(halo):9.0f}  {100 * row['exchange_share']:7.1f}%  "
             f"{row.get('load_imbalance', 1.0):9.2f}"
         )
+    if alone and base:
+        # What the machine itself allows: the same run, one process per core, no communication at all.
+        ceiling = sum(base / t for t in alone["times"])
+        print(
+            f"{wide} independent one-rank runs side by side: {', '.join(f'{t:.3f}' for t in alone['times'])} s/step "
+            f"each, together {ceiling:.2f}x one run alone (the machine's ceiling for {wide} ranks)"
+        )
     if args.scene == "case_dambreak_3d":
         for r, rate in DUALSPHYSICS.items():
             print(f"DualSPHysics 5.4 CPU, {r} thread(s): {rate:.3g} fluid-steps/s")
     if args.json:
         pathlib.Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
     return 0
+
+
+def _side_by_side(cmd: list, copies: int) -> list:
+    """Seconds per step of ``copies`` one-rank workers started together (None entries dropped on failure)."""
+    procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(copies)]
+    times = []
+    for proc in procs:
+        out, _ = proc.communicate()
+        line = [ln for ln in out.splitlines() if ln.startswith("RESULT ")]
+        if proc.returncode == 0 and line:
+            times.append(json.loads(line[0][7:])["s_per_step"])
+    return times if len(times) == copies else []
 
 
 if __name__ == "__main__":

@@ -13,3 +13,10 @@ def take_rows(src: wp.array(dtype=Any), rows: wp.array(dtype=int), dst: wp.array
     """dst[k] = src[rows[k]] (any element type; ``dst`` must not overlap ``src``)."""
     k = wp.tid()
     dst[k] = src[rows[k]]
+
+
+@wp.kernel
+def put_rows(src: wp.array(dtype=Any), rows: wp.array(dtype=int), dst: wp.array(dtype=Any)):
+    """dst[rows[k]] = src[k] (any element type; ``dst`` must not overlap ``src``)."""
+    k = wp.tid()
+    dst[rows[k]] = src[k]

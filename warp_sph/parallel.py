@@ -13,18 +13,23 @@ halo        Each rank sends every rank the copies of its owned particles within 
             (and their periodic images along a periodic cut axis); last step's copies are dropped.
 time step   The minimum over the ranks (allreduce); each rank's bound comes from the particles in its slab
             only (``SphConstants.own_min``/``own_max``), so halo copies neither repeat nor distort it.
-balance     Cuts are planes of the cell grid, placed at the start so each slab carries an equal share of the
-            weighted particle count (fluid 1, boundary ``BOUNDARY_WEIGHT``: what a wall particle costs in the
-            passes). Every ``REBALANCE_EVERY`` steps each plane's weight is scaled by the measured compute
-            seconds per weight of the rank holding it; when the costliest slab carries more than
-            ``IMBALANCE`` times the mean, the cuts move and particles migrate to their new owners.
+half step   A symplectic step's predictor leaves every halo copy's half-step record wrong wherever its
+            neighbourhood is cut off; the scheme hands the records out (``Scheme.halfway``) and each rank sends
+            the records of the copies it sent at the step's start, so halo copies need no first rates
+            evaluation and the halo is one support shallower (not along a periodic cut axis).
+balance     Cuts are planes ``SUBPLANES`` per cell of the grid, placed at the start so each slab carries an
+            equal share of the weighted particle count (fluid 1, boundary ``BOUNDARY_WEIGHT``: what a wall
+            particle costs in the passes). Every ``REBALANCE_EVERY`` steps each plane's weight is scaled by the
+            measured compute seconds per weight of the rank holding it; when the costliest slab carries more
+            than ``IMBALANCE`` times the mean, the cuts move and particles migrate to their new owners.
 checks      Counts are reduced over the ranks, so every rank stops together with one message.
 output      Gathered: rank 0 writes frames, probes, run.json and checkpoints exactly as one rank would, so a
             run can be resumed on any number of ranks.
 
-The halo width is ``depth`` supports plus half a support, where ``Scheme.halo_depth`` counts the chained
-passes over neighbours in one step (each widens what an owned particle's update depends on by one
-support), and half a support bounds how far a particle moves in a step at Mach < 1.
+The halo width is ``depth`` supports plus ``HALO_MARGIN``, where ``Scheme.halo_depth_of`` counts the chained
+passes over neighbours in one step (from the half step on, where the half step is refreshed; each widens what
+an owned particle's update depends on by one support), and the margin bounds how far a particle moves in a
+step.
 
 Communication is host-staged mpi4py (pickled NumPy arrays). Between balance checks only the cut-axis
 coordinates and the rows to send cross from the device to the host, and only the received rows back: the
@@ -47,7 +52,8 @@ from warp_sph.simulation import Simulation
 
 BOUNDARY_WEIGHT = 0.15  # a boundary particle's cost over a fluid one's: 0.13 fitted on dam_break_3d, 2 CPU ranks
 REBALANCE_EVERY = 25  # steps between two balance checks
-IMBALANCE = 1.05  # costliest slab / mean cost above which the cuts move
+IMBALANCE = 1.02  # costliest slab / mean cost above which the cuts move
+SUBPLANES = 4  # candidate cut planes per cell: a cell of dam_break_3d holds ~6 % of its fluid, too coarse a step
 HALO_MARGIN = 0.125  # supports added to the halo for a step's displacement (at Mach 0.1 a step moves 0.01)
 
 
@@ -150,7 +156,7 @@ def decompose(model, scene, ranks: int, depth: int, cells_per_support: int = 1) 
     axis = _cut_axis(model)
     support = model.support
     k = int(cells_per_support)
-    width = support / k
+    width = support / (k * SUBPLANES)
     if period[axis] > 0:
         if any(b.motion is not None for b in scene.boundaries):
             raise SceneError(
@@ -164,15 +170,16 @@ def decompose(model, scene, ranks: int, depth: int, cells_per_support: int = 1) 
         lower, upper = (float(c[axis]) for c in reach(model))
         origin = lower - support  # the cell grid's own origin
         planes = int(math.ceil((upper + support - origin) / width))
-    if planes // k < ranks:
+    per_support = k * SUBPLANES
+    if planes // per_support < ranks:
         raise SceneError(
             "mpiexec -n",
-            f"{ranks} ranks, but the domain has only {planes // k} cell slabs of one support ({support:g} m) along "
-            f"{'xyz'[axis]}: run at most {planes // k} ranks",
+            f"{ranks} ranks, but the domain has only {planes // per_support} cell slabs of one support "
+            f"({support:g} m) along {'xyz'[axis]}: run at most {planes // per_support} ranks",
             scene.source,
         )
     halo = (depth + HALO_MARGIN) * support
-    slabs = Slabs(axis, origin, width, planes, np.zeros(ranks - 1, np.float32), halo, float(period[axis]), k)
+    slabs = Slabs(axis, origin, width, planes, np.zeros(ranks - 1, np.float32), halo, float(period[axis]), per_support)
     coord = slabs.wrap(model.x[:, axis].astype(np.float32))
     fluid = np.arange(model.n) < model.n_fluid
     slabs.cuts = slabs.balance(slabs.weights_per_plane(coord, fluid))
@@ -216,6 +223,10 @@ class DistributedSimulation(Simulation):
         self._compute_mark = None  # compute_seconds at the last balance check
         self.halo_total = self.exchanges = self.rebalances = 0
         self.n_halo = 0
+        # The ids of the last exchange's halo copies, per rank: sent to it, received from it (the half-step
+        # refresh sends the same rows again).
+        self._sent = self._got = None
+        self.refresh = False  # whether halo copies get their owners' half-step records (set with the slabs)
         super().__init__(scene, device)
 
     # --- set-up --------------------------------------------------------------------------------------
@@ -255,9 +266,14 @@ class DistributedSimulation(Simulation):
                 choices=cell_choices(self.device),
             )
             self._align = (whole.cells_per_support, whole.origin)
-            self.slabs = decompose(
-                self.model, self.scene, self.size, cls.halo_depth_of(self.scene), whole.cells_per_support
+            # A symplectic step's half-step records of the halo copies come from their owners (one more
+            # exchange per step, a halo one support shallower); along a periodic cut axis a rank may hold
+            # two images of one particle, which the refresh (by id) cannot tell apart, so not there.
+            self.refresh = bool(getattr(cls, "refreshes_halfway", lambda scene: False)(self.scene)) and not (
+                self.model.period is not None and self.model.period[axis] > 0
             )
+            depth = cls.halo_depth_of(self.scene, refreshed=True) if self.refresh else cls.halo_depth_of(self.scene)
+            self.slabs = decompose(self.model, self.scene, self.size, depth, whole.cells_per_support)
         s = self.slabs
         model = self._local_model
         if particles is None:
@@ -275,7 +291,13 @@ class DistributedSimulation(Simulation):
         c.own_min = float(np.float32(edges[self.rank])) if self.rank > 0 or s.period > 0 else -1.0e30
         c.own_max = float(np.float32(edges[self.rank + 1])) if self.rank < self.size - 1 or s.period > 0 else 1.0e30
         if hasattr(scheme, "restrict"):  # no work on halo copies whose values no owned particle needs
-            scheme.restrict(c.own_min, c.own_max, HALO_MARGIN * self.model.support)
+            margin = HALO_MARGIN * self.model.support
+            if self.refresh:
+                scheme.restrict(c.own_min, c.own_max, margin, refreshed=True)
+            else:
+                scheme.restrict(c.own_min, c.own_max, margin)
+        if self.refresh:
+            scheme.halfway = self._refresh_halfway
         return scheme
 
     def _rebuild(self, particles: int):
@@ -387,13 +409,18 @@ class DistributedSimulation(Simulation):
             # Each rank's measured seconds per unit of weight since the last check scale the weight of the
             # planes it holds, so slabs balance on cost, not on a fixed boundary weight. (Decomposition changes
             # no result, so measured, run-to-run varying cuts are safe.)
-            # The first window holds the kernels' compilation: it only sets the mark.
-            spent = self.compute_seconds - self._compute_mark if self._compute_mark is not None else None
+            # A window without a mark (the first, which holds the kernels' compilation, or the first after the
+            # timers were reset) only sets it: unmeasured, the cuts stay where the last measurement put them.
+            measured = self._compute_mark is not None  # the same on every rank
+            spent = self.compute_seconds - self._compute_mark if measured else 0.0
             self._compute_mark = self.compute_seconds
-            rates = np.array(self.comm.allgather(spent / max(mine.sum(), 1e-30) if spent else 1.0))
-            cost = self._allreduce(mine * rates[self.rank], "SUM")
-            loads = s.loads(cost)
-            cuts = s.balance(cost) if loads.max() > IMBALANCE * loads.mean() else s.cuts
+            cuts = s.cuts
+            if measured:
+                rates = np.array(self.comm.allgather(spent / max(mine.sum(), 1e-30)))
+                cost = self._allreduce(mine * rates[self.rank], "SUM")
+                loads = s.loads(cost)
+                if loads.max() > IMBALANCE * loads.mean():
+                    cuts = s.balance(cost)
             if not np.array_equal(cuts, s.cuts):  # (a cut can only move by whole planes)
                 s.cuts = cuts
                 self.rebalances += 1
@@ -408,6 +435,7 @@ class DistributedSimulation(Simulation):
                 part["x"][:, s.axis] += np.float32(shift)
             send[target].append(part)
         received = self.comm.alltoall([_concat(parts, owned) for parts in send])
+        self._remember(send, received)
         self._check_total(len(owned["ids"]))
         parts = [owned, *[r for r in received if r is not None and len(r["ids"])]]
         n = sum(len(part["ids"]) for part in parts)
@@ -449,6 +477,7 @@ class DistributedSimulation(Simulation):
             send[target].append(part)
         like = {name: _empty_rows(arr) for name, arr in arrays.items()}
         received = self.comm.alltoall([_concat(parts, like) for parts in send])
+        self._remember(send, received)
         self._check_total(len(keep))
         received = [r for r in received if r is not None and len(r["ids"])]
         n_owned = len(keep)
@@ -465,6 +494,49 @@ class DistributedSimulation(Simulation):
                 self.state.x[:n_owned].assign(x)
             self._upload_parts(received, total, offset=n_owned)
         self.n_halo = total - n_owned
+
+    def _remember(self, send: list, received: list):
+        """Keeps the ids of the halo copies just exchanged, per rank, in the order sent and received."""
+        self._sent = [np.concatenate([p["ids"] for p in parts]) if parts else None for parts in send]
+        self._got = [r["ids"] if r is not None and len(r["ids"]) else None for r in received]
+
+    def _refresh_halfway(self, rec, ids: wp.array):
+        """The half-step records (``rec``, in the order of ``ids``) of every halo copy, replaced by its owner's:
+        each rank sends the records of the rows it sent at the step's exchange. Only an owned particle's first
+        rates evaluation is then needed (``Wcsph.restrict``), and the halo is one support shallower."""
+        from warp_sph.kernels import exchange as kx
+
+        start = _time.perf_counter()
+        n = self.scheme.n_active
+        row = np.full(self.model.n, -1, np.int32)  # id -> record row
+        row[ids.numpy()[:n]] = np.arange(n, dtype=np.int32)
+
+        def rows_of(pid: np.ndarray) -> wp.array:
+            r = row[pid]
+            if r.min() < 0:
+                raise RuntimeError(f"rank {self.rank}: a halo particle of the step's exchange is not held")
+            return wp.array(r, dtype=int, device=self.device)
+
+        send = []
+        for pid in self._sent:
+            if pid is None:
+                send.append(None)
+                continue
+            rows = rows_of(pid)
+            part = []
+            for src in (rec.x_rho, rec.v_p):
+                tmp = wp.empty(len(pid), dtype=src.dtype, device=self.device)
+                wp.launch(kx.take_rows, len(pid), inputs=[src, rows], outputs=[tmp], device=self.device)
+                part.append(tmp.numpy())
+            send.append(part)
+        for pid, part in zip(self._got, self.comm.alltoall(send), strict=True):
+            if pid is None:
+                continue
+            rows = rows_of(pid)
+            for dst, values in zip((rec.x_rho, rec.v_p), part, strict=True):
+                src = wp.array(values, dtype=dst.dtype, device=self.device)
+                wp.launch(kx.put_rows, len(pid), inputs=[src, rows], outputs=[dst], device=self.device)
+        self.exchange_seconds += _time.perf_counter() - start
 
     def _check_total(self, owned: int):
         """Every particle is owned by exactly one rank, or the step moved one farther than the halo."""

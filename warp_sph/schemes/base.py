@@ -78,6 +78,9 @@ class Scheme(abc.ABC):
         consts: The device constants (:class:`~warp_sph.kernels.constants.SphConstants`).
         timer: The :class:`StageTimer` the stages report to (replace it to profile).
         steps_taken: Steps since the start of the run (restored on resume).
+        halfway: None, or a callable a step calls with its half-step records (``Records``) and their particle
+            ids before evaluating them, where the scheme has a half step (a decomposed run refreshes its halo
+            copies there; it may synchronise and communicate, so a run that sets it is not captured).
     """
 
     def __init__(self, model: Model, scene, device, capacity: int = None, bounds: tuple = None, align: tuple = None):
@@ -92,6 +95,7 @@ class Scheme(abc.ABC):
         self.consts = sph_constants(model, scene.solver, scene.material.viscosity)
         self.timer = StageTimer()
         self.steps_taken = 0
+        self.halfway = None
         self._check_count = wp.zeros(2, dtype=int, device=self.device)
         self._check_first = wp.zeros(2, dtype=int, device=self.device)
         self._check_speed2 = wp.zeros(1, dtype=float, device=self.device)

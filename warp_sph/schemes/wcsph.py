@@ -71,6 +71,8 @@ class Symplectic:
                 outputs=[mid.rec.x_rho, mid.rec.v_p, s.reach],
                 device=s.device,
             )
+        if s.halfway is not None:  # a decomposed run: halo copies' half-step records from their owners
+            s.halfway(mid.rec, srt.ids)
         with s.timer("forces"):
             s.rates(mid.rec, 1)
         with s.timer("integrate"):
@@ -209,16 +211,27 @@ class Wcsph(Scheme):
         return per_rates, 2 if cfg.integrator == "symplectic" else 1, summation
 
     @staticmethod
-    def halo_depth_of(scene) -> int:
+    def refreshes_halfway(scene) -> bool:
+        """Whether a step of ``scene`` has a half step whose records :attr:`halfway` can refresh (symplectic)."""
+        return Wcsph._pass_chain(scene.solver)[1] == 2
+
+    @staticmethod
+    def halo_depth_of(scene, refreshed: bool = False) -> int:
         """Chained passes over neighbours in one step of ``scene``: how many supports away the particles are
-        that an update depends on (the halo of a decomposed run)."""
+        that an update depends on (the halo of a decomposed run). With ``refreshed`` (a symplectic step whose
+        halo copies get their half-step records from their owners, :attr:`halfway`), only the passes from the
+        half step on count."""
         per_rates, evaluations, resum = Wcsph._pass_chain(scene.solver)
+        if refreshed and evaluations == 2:
+            return per_rates + resum
         return per_rates * evaluations + resum
 
-    def restrict(self, lower: float, upper: float, margin: float):
+    def restrict(self, lower: float, upper: float, margin: float, refreshed: bool = False):
         """Computes rates only where the step of a particle in [lower, upper) along ``consts.own_axis`` depends
         on them (a rank of a decomposed run): each evaluation's region is widened by one support for every pass
-        over neighbours that follows it in the step, and by ``margin`` [m] for the particles' motion."""
+        over neighbours that follows it in the step, and by ``margin`` [m] for the particles' motion. With
+        ``refreshed`` (see :meth:`halo_depth_of`) the first evaluation covers [lower, upper) alone: every other
+        particle's half-step record is replaced by its owner's."""
         per_rates, evaluations, resum = self._pass_chain(self.scene.solver)
         support = self.model.support
         self.needed = []
@@ -226,6 +239,8 @@ class Wcsph(Scheme):
             after = max(evaluations - 1 - e, 0) * per_rates + resum
             widen = after * support + margin
             self.needed.append((float(lower - widen), float(upper + widen)))
+        if refreshed and evaluations == 2:
+            self.needed[0] = (float(lower), float(upper))
 
     @property
     def nbytes(self) -> int:
