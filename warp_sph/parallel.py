@@ -34,7 +34,8 @@ step.
 Communication is host-staged mpi4py (pickled NumPy arrays). Between balance checks only the cut-axis
 coordinates and the rows to send cross from the device to the host, and only the received rows back: the
 owned rows are compacted on the device (``kernels/exchange.py``, through the scheme's idle scratch). At a
-balance check, every 25 steps, the whole state goes through the host, since particles may migrate.
+balance check, every 25 steps, the whole state goes through the host, since particles may migrate. The
+half-step refresh sends the halo rows' two 16-byte records each way, picked and placed on the device by id.
 """
 
 import dataclasses
