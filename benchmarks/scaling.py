@@ -113,11 +113,10 @@ def main(argv=None):
                 continue
             cmd = [mpiexec, "-n", str(r)] + cmd
         out = subprocess.run(cmd, capture_output=True, text=True, check=False)
-        line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
-        if out.returncode != 0 or not line:
+        row = _result(out.stdout) if out.returncode == 0 else None
+        if row is None:
             print(f"{r} ranks failed (exit {out.returncode}):\n{out.stdout[-2000:]}\n{out.stderr[-2000:]}")
             continue
-        row = json.loads(line[0][7:])
         if r not in best or row["s_per_step"] < best[r]["s_per_step"]:
             best[r] = row
     rows = [best[r] for r in args.ranks if r in best]
@@ -155,15 +154,21 @@ def main(argv=None):
     return 0
 
 
+def _result(stdout: str) -> dict | None:
+    """The worker's RESULT row, or None when it printed none."""
+    line = [ln for ln in stdout.splitlines() if ln.startswith("RESULT ")]
+    return json.loads(line[0][7:]) if line else None
+
+
 def _side_by_side(cmd: list, copies: int) -> list:
-    """Seconds per step of ``copies`` one-rank workers started together (None entries dropped on failure)."""
+    """Seconds per step of ``copies`` one-rank workers started together ([] if any of them failed)."""
     procs = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(copies)]
     times = []
     for proc in procs:
         out, _ = proc.communicate()
-        line = [ln for ln in out.splitlines() if ln.startswith("RESULT ")]
-        if proc.returncode == 0 and line:
-            times.append(json.loads(line[0][7:])["s_per_step"])
+        row = _result(out) if proc.returncode == 0 else None
+        if row is not None:
+            times.append(row["s_per_step"])
     return times if len(times) == copies else []
 
 
