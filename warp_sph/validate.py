@@ -53,11 +53,16 @@ def _probe_series(sim, times):
 
     probes = Probes(sim)
     reached, values = [], []
-    for t in times:
+    start, every = time.perf_counter(), max(1, len(times) // 20)
+    for k, t in enumerate(times):
         if t > sim.time:
             sim.advance_to(t)
         reached.append(sim.time)
         values.append(probes.sample())
+        if (k + 1) % every == 0 or k + 1 == len(times):  # a long case shows how far it is
+            wall = time.perf_counter() - start
+            eta = wall * (times[-1] - sim.time) / max(sim.time - times[0], 1e-30)
+            print(f"  t = {sim.time:.3f} of {times[-1]:.3f} s, {sim.steps} steps, {wall:.0f} s wall, ETA {eta:.0f} s")
     values = np.array(values, dtype=float)
     return np.array(reached), {name: values[:, k] for k, name in enumerate(probes.names)}
 
