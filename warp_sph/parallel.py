@@ -226,7 +226,8 @@ class DistributedSimulation(Simulation):
         self.n_halo = 0
         # The ids of the last exchange's halo copies, per rank: sent to it, received from it (the half-step
         # refresh sends the same rows again).
-        self._sent = self._got = None
+        self._sent = self._got = self._sent_rec = None
+        self._row = self._missing = None  # the half-step refresh's id -> row map [n] and its not-held count
         self.refresh = False  # whether halo copies get their owners' half-step records (set with the slabs)
         super().__init__(scene, device)
 
@@ -497,46 +498,51 @@ class DistributedSimulation(Simulation):
         self.n_halo = total - n_owned
 
     def _remember(self, send: list, received: list):
-        """Keeps the ids of the halo copies just exchanged, per rank, in the order sent and received."""
-        self._sent = [np.concatenate([p["ids"] for p in parts]) if parts else None for parts in send]
-        self._got = [r["ids"] if r is not None and len(r["ids"]) else None for r in received]
+        """Keeps the ids of the halo copies just exchanged, per rank, in the order sent and received, on the
+        device (the half-step refresh sends the same rows again, looked up there)."""
+
+        def on_device(pid):
+            return None if pid is None else wp.array(pid.astype(np.int32), dtype=int, device=self.device)
+
+        self._sent = [on_device(np.concatenate([p["ids"] for p in parts])) if parts else None for parts in send]
+        self._got = [on_device(r["ids"]) if r is not None and len(r["ids"]) else None for r in received]
+        self._sent_rec = None  # the refresh's send buffers, made at its first call for these ids
 
     def _refresh_halfway(self, rec, ids: wp.array):
         """The half-step records (``rec``, in the order of ``ids``) of every halo copy, replaced by its owner's:
         each rank sends the records of the rows it sent at the step's exchange. Only an owned particle's first
-        rates evaluation is then needed (``Wcsph.restrict``), and the halo is one support shallower."""
+        rates evaluation is then needed (``Wcsph.restrict``), and the halo is one support shallower. The rows
+        are found on the device through an id -> row map, so only the records sent cross to the host."""
         from warp_sph.kernels import exchange as kx
 
         start = _time.perf_counter()
-        n = self.scheme.n_active
-        row = np.full(self.model.n, -1, np.int32)  # id -> record row
-        row[ids.numpy()[:n]] = np.arange(n, dtype=np.int32)
-
-        def rows_of(pid: np.ndarray) -> wp.array:
-            r = row[pid]
-            if r.min() < 0:
-                raise RuntimeError(f"rank {self.rank}: a halo particle of the step's exchange is not held")
-            return wp.array(r, dtype=int, device=self.device)
-
-        send = []
-        for pid in self._sent:
+        d = self.device
+        if self._row is None or len(self._row) < self.model.n:
+            self._row = wp.empty(self.model.n, dtype=int, device=d)
+            self._missing = wp.zeros(1, dtype=int, device=d)
+        self._row.fill_(-1)
+        wp.launch(kx.index_rows, self.scheme.n_active, inputs=[ids], outputs=[self._row], device=d)
+        fields = (rec.x_rho, rec.v_p)
+        if self._sent_rec is None:
+            self._sent_rec = [
+                None if pid is None else [wp.empty(len(pid), dtype=f.dtype, device=d) for f in fields]
+                for pid in self._sent
+            ]
+        self._missing.zero_()
+        for pid, bufs in zip(self._sent, self._sent_rec, strict=True):
             if pid is None:
-                send.append(None)
                 continue
-            rows = rows_of(pid)
-            part = []
-            for src in (rec.x_rho, rec.v_p):
-                tmp = wp.empty(len(pid), dtype=src.dtype, device=self.device)
-                wp.launch(kx.take_rows, len(pid), inputs=[src, rows], outputs=[tmp], device=self.device)
-                part.append(tmp.numpy())
-            send.append(part)
+            for src, buf in zip(fields, bufs, strict=True):
+                wp.launch(kx.take_ids, len(pid), inputs=[src, self._row, pid], outputs=[buf, self._missing], device=d)
+        send = [None if bufs is None else [b.numpy() for b in bufs] for bufs in self._sent_rec]
         for pid, part in zip(self._got, self.comm.alltoall(send), strict=True):
             if pid is None:
                 continue
-            rows = rows_of(pid)
-            for dst, values in zip((rec.x_rho, rec.v_p), part, strict=True):
-                src = wp.array(values, dtype=dst.dtype, device=self.device)
-                wp.launch(kx.put_rows, len(pid), inputs=[src, rows], outputs=[dst], device=self.device)
+            for dst, values in zip(fields, part, strict=True):
+                src = wp.array(values, dtype=dst.dtype, device=d)
+                wp.launch(kx.put_ids, len(pid), inputs=[src, self._row, pid], outputs=[dst, self._missing], device=d)
+        if int(self._missing.numpy()[0]):
+            raise RuntimeError(f"rank {self.rank}: a halo particle of the step's exchange is not held")
         self.exchange_seconds += _time.perf_counter() - start
 
     def _check_total(self, owned: int):
