@@ -77,11 +77,11 @@ def _model(spacing=A / 20):
 
 
 def test_slabs_balance_the_weighted_count_on_cell_planes():
-    from warp_sph import parallel
+    from warp_sph import slabs
 
     scene, model = _model()
     for ranks in (2, 3, 4):
-        s = parallel.decompose(model, scene, ranks, depth=2)
+        s = slabs.decompose(model, scene, ranks, depth=2)
         assert s.axis == 0  # x, the tank's longest axis
         # Cuts on planes of one support from the grid's origin, increasing.
         k = (s.cuts.astype(np.float64) - s.origin) / s.width
@@ -94,13 +94,13 @@ def test_slabs_balance_the_weighted_count_on_cell_planes():
         assert np.abs(loads - loads.mean()).max() <= weights.max()
         owner = s.owner(model.x[:, 0])
         assert set(owner.tolist()) == set(range(ranks))
-        assert s.halo == pytest.approx((2 + parallel.HALO_MARGIN) * model.support)
+        assert s.halo == pytest.approx((2 + slabs.HALO_MARGIN) * model.support)
 
 
 def test_halo_images_cover_every_neighbour_across_a_periodic_cut():
-    from warp_sph import parallel
+    from warp_sph import slabs
 
-    s = parallel.Slabs(0, 0.0, 0.1, 10, np.float32([0.5]), halo=0.15, period=1.0)
+    s = slabs.Slabs(0, 0.0, 0.1, 10, np.float32([0.5]), halo=0.15, period=1.0)
     coord = np.float32([0.02, 0.3, 0.49, 0.55, 0.97])
     owner = s.owner(coord)
     assert owner.tolist() == [0, 0, 0, 1, 1]
@@ -111,12 +111,12 @@ def test_halo_images_cover_every_neighbour_across_a_periodic_cut():
 
 
 def test_more_ranks_than_cell_slabs_is_refused():
-    from warp_sph import parallel
+    from warp_sph import slabs
     from warp_sph.scene import SceneError
 
     scene, model = _model()
     with pytest.raises(SceneError, match=r"mpiexec -n: 1000 ranks, but the domain has only \d+ cell slabs"):
-        parallel.decompose(model, scene, 1000, depth=2)
+        slabs.decompose(model, scene, 1000, depth=2)
 
 
 # --- runs on several ranks --------------------------------------------------------------------------------
