@@ -17,11 +17,12 @@ half step   A symplectic step's predictor leaves every halo copy's half-step rec
             neighbourhood is cut off; the scheme hands the records out (``Scheme.halfway``) and each rank sends
             the records of the copies it sent at the step's start, so halo copies need no first rates
             evaluation and the halo is one support shallower (not along a periodic cut axis).
-balance     Cuts (``warp_sph.slabs``) are planes ``SUBPLANES`` per cell of the grid, placed at the start so each slab carries an
-            equal share of the weighted particle count (fluid 1, boundary ``BOUNDARY_WEIGHT``: what a wall
-            particle costs in the passes). Every ``REBALANCE_EVERY`` steps each plane's weight is scaled by the
-            measured compute seconds per weight of the rank holding it; when the costliest slab carries more
-            than ``IMBALANCE`` times the mean, the cuts move and particles migrate to their new owners.
+balance     Cuts (``warp_sph.slabs``) are planes ``SUBPLANES`` per cell of the grid, placed at the start so
+            each slab carries an equal share of the weighted particle count (fluid 1, boundary
+            ``BOUNDARY_WEIGHT``: what a wall particle costs in the passes). Every ``REBALANCE_EVERY`` steps
+            each plane's weight is scaled by the measured compute seconds per weight of the rank holding it;
+            when the costliest slab carries more than ``IMBALANCE`` times the mean, the cuts move and
+            particles migrate to their new owners.
 checks      Counts are reduced over the ranks, so every rank stops together with one message.
 output      Gathered: rank 0 writes frames, probes, run.json and checkpoints exactly as one rank would, so a
             run can be resumed on any number of ranks.
