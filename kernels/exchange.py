@@ -30,35 +30,13 @@ def index_rows(ids: wp.array(dtype=int), row_out: wp.array(dtype=int)):
 
 
 @wp.kernel
-def take_ids(
-    src: wp.array(dtype=Any),
-    row: wp.array(dtype=int),
-    pid: wp.array(dtype=int),
-    dst: wp.array(dtype=Any),
-    missing_out: wp.array(dtype=int),
+def rows_of_ids(
+    row: wp.array(dtype=int), pid: wp.array(dtype=int), rows_out: wp.array(dtype=int), missing_out: wp.array(dtype=int)
 ):
-    """dst[k] = src[row[pid[k]]]: the rows of particle ids ``pid`` through the id -> row map ``row``; an id
-    not held (row -1) is counted in ``missing_out[0]`` and its ``dst`` row left as it was."""
+    """rows_out[k] = row[pid[k]]: the rows of particle ids ``pid`` through the id -> row map ``row`` (for
+    :func:`take_rows` and :func:`put_rows`); an id not held (row -1) is counted in ``missing_out[0]``."""
     k = wp.tid()
     r = row[pid[k]]
+    rows_out[k] = r
     if r < 0:
         wp.atomic_add(missing_out, 0, 1)
-    else:
-        dst[k] = src[r]
-
-
-@wp.kernel
-def put_ids(
-    src: wp.array(dtype=Any),
-    row: wp.array(dtype=int),
-    pid: wp.array(dtype=int),
-    dst: wp.array(dtype=Any),
-    missing_out: wp.array(dtype=int),
-):
-    """dst[row[pid[k]]] = src[k], the reverse of :func:`take_ids`; an id not held is counted in ``missing_out[0]``."""
-    k = wp.tid()
-    r = row[pid[k]]
-    if r < 0:
-        wp.atomic_add(missing_out, 0, 1)
-    else:
-        dst[r] = src[k]

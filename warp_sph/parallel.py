@@ -85,10 +85,10 @@ class DistributedSimulation(Simulation):
         self._compute_mark = None  # compute_seconds at the last balance check
         self.halo_total = self.exchanges = self.rebalances = 0
         self.n_halo = 0
-        # The ids of the last exchange's halo copies, per rank: sent to it, received from it (the half-step
-        # refresh sends the same rows again).
+        # The ids of the last exchange's halo copies, per rank: sent to it, received from it, each with its rows
+        # (the half-step refresh sends the same rows again).
         self._sent = self._got = self._sent_rec = None
-        self._row = self._missing = None  # the half-step refresh's id -> row map [n] and its not-held count
+        self._row = self._missing = None  # the half-step refresh's id -> row map [model.n], not-held count
         self.refresh = False  # whether halo copies get their owners' half-step records (set with the slabs)
         super().__init__(scene, device)
 
@@ -360,10 +360,13 @@ class DistributedSimulation(Simulation):
 
     def _remember(self, send: list, received: list):
         """Keeps the ids of the halo copies just exchanged, per rank, in the order sent and received, on the
-        device (the half-step refresh sends the same rows again, looked up there)."""
+        device with room for their rows (the half-step refresh sends the same rows again, looked up there)."""
 
         def on_device(pid):
-            return None if pid is None else wp.array(pid.astype(np.int32), dtype=int, device=self.device)
+            if pid is None:
+                return None
+            ids = wp.array(pid.astype(np.int32), dtype=int, device=self.device)
+            return ids, wp.empty(len(pid), dtype=int, device=self.device)
 
         self._sent = [on_device(np.concatenate([p["ids"] for p in parts])) if parts else None for parts in send]
         self._got = [on_device(r["ids"]) if r is not None and len(r["ids"]) else None for r in received]
@@ -378,32 +381,34 @@ class DistributedSimulation(Simulation):
 
         start = _time.perf_counter()
         d = self.device
-        if self._row is None or len(self._row) < self.model.n:
+        if self._row is None:
             self._row = wp.empty(self.model.n, dtype=int, device=d)
             self._missing = wp.zeros(1, dtype=int, device=d)
         self._row.fill_(-1)
+        self._missing.zero_()
         wp.launch(kx.index_rows, self.scheme.n_active, inputs=[ids], outputs=[self._row], device=d)
+        for pid, rows in filter(None, self._sent + self._got):
+            wp.launch(kx.rows_of_ids, len(pid), inputs=[self._row, pid], outputs=[rows, self._missing], device=d)
+        if int(self._missing.numpy()[0]):
+            raise RuntimeError(f"rank {self.rank}: a halo particle of the step's exchange is not held")
         fields = (rec.x_rho, rec.v_p)
         if self._sent_rec is None:
             self._sent_rec = [
-                None if pid is None else [wp.empty(len(pid), dtype=f.dtype, device=d) for f in fields]
-                for pid in self._sent
+                None if s is None else [wp.empty(len(s[0]), dtype=f.dtype, device=d) for f in fields]
+                for s in self._sent
             ]
-        self._missing.zero_()
-        for pid, bufs in zip(self._sent, self._sent_rec, strict=True):
-            if pid is None:
+        for sent, bufs in zip(self._sent, self._sent_rec, strict=True):
+            if sent is None:
                 continue
             for src, buf in zip(fields, bufs, strict=True):
-                wp.launch(kx.take_ids, len(pid), inputs=[src, self._row, pid], outputs=[buf, self._missing], device=d)
+                wp.launch(kx.take_rows, len(buf), inputs=[src, sent[1]], outputs=[buf], device=d)
         send = [None if bufs is None else [b.numpy() for b in bufs] for bufs in self._sent_rec]
-        for pid, part in zip(self._got, self.comm.alltoall(send), strict=True):
-            if pid is None:
+        for got, part in zip(self._got, self.comm.alltoall(send), strict=True):
+            if got is None:
                 continue
             for dst, values in zip(fields, part, strict=True):
                 src = wp.array(values, dtype=dst.dtype, device=d)
-                wp.launch(kx.put_ids, len(pid), inputs=[src, self._row, pid], outputs=[dst, self._missing], device=d)
-        if int(self._missing.numpy()[0]):
-            raise RuntimeError(f"rank {self.rank}: a halo particle of the step's exchange is not held")
+                wp.launch(kx.put_rows, len(src), inputs=[src, got[1]], outputs=[dst], device=d)
         self.exchange_seconds += _time.perf_counter() - start
 
     def _check_total(self, owned: int):
