@@ -87,7 +87,7 @@ class DistributedSimulation(Simulation):
         self.n_halo = 0
         # The ids of the last exchange's halo copies, per rank: sent to it, received from it, each with its rows
         # (the half-step refresh sends the same rows again).
-        self._sent = self._got = self._sent_rec = None
+        self._sent = self._got = self._sent_rec = self._got_rec = None
         self._row = self._missing = None  # the half-step refresh's id -> row map [model.n], not-held count
         self.refresh = False  # whether halo copies get their owners' half-step records (set with the slabs)
         super().__init__(scene, device)
@@ -370,7 +370,7 @@ class DistributedSimulation(Simulation):
 
         self._sent = [on_device(np.concatenate([p["ids"] for p in parts])) if parts else None for parts in send]
         self._got = [on_device(r["ids"]) if r is not None and len(r["ids"]) else None for r in received]
-        self._sent_rec = None  # the refresh's send buffers, made at its first call for these ids
+        self._sent_rec = self._got_rec = None  # the refresh's buffers, made at its first call for these ids
 
     def _refresh_halfway(self, rec, ids: wp.array):
         """The half-step records (``rec``, in the order of ``ids``) of every halo copy, replaced by its owner's:
@@ -392,23 +392,26 @@ class DistributedSimulation(Simulation):
         if int(self._missing.numpy()[0]):
             raise RuntimeError(f"rank {self.rank}: a halo particle of the step's exchange is not held")
         fields = (rec.x_rho, rec.v_p)
-        if self._sent_rec is None:
-            self._sent_rec = [
-                None if s is None else [wp.empty(len(s[0]), dtype=f.dtype, device=d) for f in fields]
-                for s in self._sent
-            ]
+        if self._sent_rec is None:  # send and receive buffers, once per exchange: no allocation per step
+
+            def buffers(held):
+                return [
+                    None if h is None else [wp.empty(len(h[0]), dtype=f.dtype, device=d) for f in fields] for h in held
+                ]
+
+            self._sent_rec, self._got_rec = buffers(self._sent), buffers(self._got)
         for sent, bufs in zip(self._sent, self._sent_rec, strict=True):
             if sent is None:
                 continue
             for src, buf in zip(fields, bufs, strict=True):
                 wp.launch(kx.take_rows, len(buf), inputs=[src, sent[1]], outputs=[buf], device=d)
         send = [None if bufs is None else [b.numpy() for b in bufs] for bufs in self._sent_rec]
-        for got, part in zip(self._got, self.comm.alltoall(send), strict=True):
+        for got, bufs, part in zip(self._got, self._got_rec, self.comm.alltoall(send), strict=True):
             if got is None:
                 continue
-            for dst, values in zip(fields, part, strict=True):
-                src = wp.array(values, dtype=dst.dtype, device=d)
-                wp.launch(kx.put_rows, len(src), inputs=[src, got[1]], outputs=[dst], device=d)
+            for dst, buf, values in zip(fields, bufs, part, strict=True):
+                buf.assign(values)
+                wp.launch(kx.put_rows, len(buf), inputs=[buf, got[1]], outputs=[dst], device=d)
         self.exchange_seconds += _time.perf_counter() - start
 
     def _check_total(self, owned: int):
