@@ -7,20 +7,25 @@
 name: wavemaker_2d
 dimensions: 2
 particle_spacing: 0.01            # dp [m]
-domain: {min: [-0.05, 0.0], max: [6.0, 1.0]}
+domain: {min: [-0.06, 0.0], max: [6.04, 1.0]}
 gravity: [0.0, -9.81]
 material: {density: 1000.0, viscosity: 1.0e-6}
 solver:
   kernel: wendland_c2
+  # h = 2 dp and Adami walls: at the default h = 1.3 dp (about 21 neighbours) the waves ran 6 % fast and lost
+  # 13 % of their height per wavelength at 3-4 particles per wave height, with any alpha or delta; at
+  # h = 2 dp they keep theory's height and wavelength (docs/validation.md).
+  smoothing_ratio: 2.0
+  boundary_model: adami
   expected_max_speed: 1.7155      # sqrt(g d): the waves' orbital speeds are far below it
 fluid_blocks:
   - {min: [0.0, 0.0], max: [6.0, 0.3]}
 boundaries:
-  - {type: box, name: floor, min: [-0.05, -0.03], max: [6.03, 0.0]}
-  - {type: box, name: end_wall, min: [6.0, 0.0], max: [6.03, 0.6]}
+  - {type: box, name: floor, min: [-0.06, -0.04], max: [6.04, 0.0]}
+  - {type: box, name: end_wall, min: [6.0, 0.0], max: [6.04, 0.6]}
   - type: box
     name: piston
-    min: [-0.03, 0.0]
+    min: [-0.04, 0.0]
     max: [0.0, 0.6]
     motion: {type: sinusoid, axis: [1.0, 0.0], amplitude: 0.011548, period: 1.0}
 damping:

@@ -306,7 +306,8 @@ def wave_theory(depth: float, period: float, stroke: float):
 def wave_metrics(t, series: dict, positions: dict, depth, period, stroke, end):
     """Wave height and wavelength from height-probe time series: each probe's height is the mean crest-to-trough
     range per period over the window from its position's arrival time (x / c_g + 2 T) to ``end``; the
-    wavelength is 2 pi / k from the phase difference of the first two probes' first harmonics, k dx.
+    wavelength is 2 pi / k from the phase difference of the first and last probes' first harmonics, k dx (the
+    longest baseline: a phase error from the waves the damping zone reflects weighs least there).
 
     Returns:
         ``(rows, metrics)`` in the validate cases' form.
@@ -336,7 +337,7 @@ def wave_metrics(t, series: dict, positions: dict, depth, period, stroke, end):
             )
         )
     names = list(positions)
-    a, b = names[0], names[1]
+    a, b = names[0], names[-1]
     # Phase of each probe's first harmonic, fitted over its own window: eta = alpha cos(omega t) +
     # beta sin(omega t) + c, so that k x = atan2(alpha, -beta) for a wave eta ~ sin(k x - omega t).
     omega = 2.0 * math.pi / period
@@ -348,7 +349,8 @@ def wave_metrics(t, series: dict, positions: dict, depth, period, stroke, end):
         (alpha, beta, _c), *_ = np.linalg.lstsq(basis, series[name][sel], rcond=None)
         phase[name] = math.atan2(alpha, -beta)
     distance = positions[b] - positions[a]
-    # k distance = the phase difference + 2 pi n: the n nearest the theory's k (unambiguous within 100 %).
+    # k distance = the phase difference + 2 pi n: the n nearest the theory's k (unambiguous while k errs by less
+    # than pi / (k distance): 50 % over a wavelength).
     dphi = phase[b] - phase[a]
     n = round((k * distance - dphi) / (2.0 * math.pi))
     measured_k = (dphi + 2.0 * math.pi * n) / distance
@@ -461,8 +463,8 @@ def main(argv=None) -> int:
     p.add_argument("--out", help="output directory (default: validation/CASE)")
     args = p.parse_args(argv)
     res = args.resolution or CASES[args.case][1]
-    if res < 4 or (args.convergence and res < 8):
-        print(f"error: --resolution must be >= {8 if args.convergence else 4}, got {res}", file=sys.stderr)
+    if res < 3 or (args.convergence and res < 8):
+        print(f"error: --resolution must be >= {8 if args.convergence else 3}, got {res}", file=sys.stderr)
         return 2
     out = pathlib.Path(args.out or pathlib.Path("validation") / args.case)
     out.mkdir(parents=True, exist_ok=True)
