@@ -12,9 +12,10 @@ gravity: [0.0, -9.81]
 material: {density: 1000.0, viscosity: 1.0e-6}
 solver:
   kernel: wendland_c2
-  # h = 2 dp and Adami walls: at the default h = 1.3 dp (about 21 neighbours) the waves ran 6 % fast and lost
-  # 13 % of their height per wavelength at 3-4 particles per wave height, with any alpha or delta; at
-  # h = 2 dp they keep theory's height and wavelength (docs/validation.md).
+  # h = 2 dp: at the default h = 1.3 dp (about 21 neighbours) the waves ran 6 % fast and lost 13 % of their
+  # height per wavelength at 3-4 particles per wave height, with a quarter of alpha or no delta alike; at
+  # h = 2 dp they come within 4-6 % of theory's height and 1 % of its wavelength (docs/validation.md).
+  # Adami walls: dynamic walls at h = 2 dp let a fluid particle out of the domain at 0.15 s.
   smoothing_ratio: 2.0
   boundary_model: adami
   expected_max_speed: 1.7155      # sqrt(g d): the waves' orbital speeds are far below it

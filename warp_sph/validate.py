@@ -307,7 +307,7 @@ def wave_metrics(t, series: dict, positions: dict, depth, period, stroke, end):
     """Wave height and wavelength from height-probe time series: each probe's height is the mean crest-to-trough
     range per period over the window from its position's arrival time (x / c_g + 2 T) to ``end``; the
     wavelength is 2 pi / k from the phase difference of the first and last probes' first harmonics, k dx (the
-    longest baseline: a phase error from the waves the damping zone reflects weighs least there).
+    longest baseline, where a phase error at either probe weighs least).
 
     Returns:
         ``(rows, metrics)`` in the validate cases' form.
