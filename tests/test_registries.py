@@ -94,7 +94,7 @@ def test_registered_scheme_runs_through_the_simulation(registered, tmp_path):
 
 
 def test_unregistered_scheme_is_refused_with_the_registered_names(tmp_path):
-    with pytest.raises(SceneError, match=r"solver.scheme: must be one of wcsph, got 'ballistic'"):
+    with pytest.raises(SceneError, match=r"solver.scheme: must be one of wcsph, dfsph, got 'ballistic'"):
         load_scene(_set(TINY, "solver", dict(TINY["solver"], scheme="ballistic")), base_dir=tmp_path)
 
 

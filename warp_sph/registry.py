@@ -8,7 +8,7 @@ the command line and the writer all read these dicts, so a name registered here 
 
 import importlib
 
-SCHEMES = {"wcsph": "warp_sph.schemes.wcsph:Wcsph"}
+SCHEMES = {"wcsph": "warp_sph.schemes.wcsph:Wcsph", "dfsph": "warp_sph.schemes.dfsph:Dfsph"}
 EXPORTERS = {"vtk": "warp_sph.io.vtk:VtkExporter", "usd": "warp_sph.io.usd:UsdExporter"}
 
 

@@ -44,6 +44,15 @@ class Section(SimpleNamespace):
 class Scene(Section):
     """A validated scene. ``base_dir`` is where relative paths are resolved; ``source`` names the file."""
 
+    def to_dict(self) -> dict:
+        """The scene as plain data that loads back to the same scene: every key, defaults filled in, except the
+        ``solver`` keys of other schemes than the scene's (which it does not read and may not give)."""
+        out = super().to_dict()
+        keys = SCENE.keys["solver"].keys
+        scheme = out["solver"]["scheme"]
+        out["solver"] = {k: v for k, v in out["solver"].items() if keys[k].scheme in ("", scheme)}
+        return out
+
 
 class _StrictLoader(yaml.SafeLoader):
     """SafeLoader that refuses a key given twice in one mapping (PyYAML keeps the last one silently)."""
@@ -114,10 +123,28 @@ def validate(data: dict, base_dir: pathlib.Path, source: str = "scene") -> Scene
     checker = _Checker(dims, source)
     values = checker.section(SCENE, data, "")
     scene = Scene(**vars(values))
+    _check_scheme_keys(data.get("solver"), scene.solver.scheme, source)
     scene.base_dir = base_dir
     scene.source = source
     _check_geometry(scene, source)
     return scene
+
+
+def _check_scheme_keys(raw, scheme: str, source: str):
+    """Refuses a ``solver`` key given to a scene whose scheme does not read it (e.g. sound_speed for dfsph)."""
+    if not isinstance(raw, dict):
+        return
+    keys = SCENE.keys["solver"].keys
+    for name in raw:
+        owner = keys[name].scheme
+        if owner and owner != scheme:
+            others = [k for k, key in keys.items() if key.scheme == scheme]
+            hint = f"; {scheme} reads {', '.join(others)}" if others else ""
+            raise SceneError(
+                f"solver.{name}",
+                f"applies to solver.scheme {owner} only, and this scene's scheme is {scheme}{hint}",
+                source,
+            )
 
 
 class _Checker:
@@ -335,7 +362,7 @@ def _check_geometry(scene: Scene, source: str):
             f"gives a support radius of {support:g} dp for {s.kernel} (support {info.support:g} h); "
             f"it must lie in [1.5, 8] dp, got {s.smoothing_ratio!r}",
         )
-    if s.sound_speed == "auto" and s.expected_max_speed == "auto":
+    if s.scheme == "wcsph" and s.sound_speed == "auto" and s.expected_max_speed == "auto":
         g = math.sqrt(sum(c * c for c in scene.gravity))
         vmax = max(math.sqrt(sum(c * c for c in b.velocity)) for b in scene.fluid_blocks)
         if g == 0.0 and vmax == 0.0:

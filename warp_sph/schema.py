@@ -34,6 +34,8 @@ class Key:
         variants: For ``variants``: type name -> sub-keys.
         min_items: Fewest list items for ``blocks``, ``variants`` and ``choices``.
         default_variant: For ``variants``: the type of an item that gives none (empty: ``type`` is required).
+        scheme: The one ``solver.scheme`` the key belongs to (empty: every scheme); giving it to a scene of
+            another scheme is an error.
     """
 
     kind: str
@@ -49,6 +51,7 @@ class Key:
     variants: dict = field(default_factory=dict)
     min_items: int = 0
     default_variant: str = ""
+    scheme: str = ""
 
 
 KERNEL_NAMES = tuple(KERNELS)
@@ -171,6 +174,7 @@ SCENE = Key(
                     low=0.0,
                     low_open=True,
                     auto=True,
+                    scheme="wcsph",
                 ),
                 "expected_max_speed": Key(
                     "float",
@@ -182,22 +186,27 @@ SCENE = Key(
                     low=0.0,
                     low_open=True,
                     auto=True,
+                    scheme="wcsph",
                 ),
-                "density_diffusion": Key("float", "delta-SPH coefficient delta", default=0.1, low=0.0, high=1.0),
+                "density_diffusion": Key(
+                    "float", "delta-SPH coefficient delta", default=0.1, low=0.0, high=1.0, scheme="wcsph"
+                ),
                 "density_diffusion_model": Key(
                     "choice",
                     "delta-SPH form: fourtakas (hydrostatic part removed), molteni (original) or none",
                     default="fourtakas",
                     choices=("fourtakas", "molteni", "none"),
+                    scheme="wcsph",
                 ),
                 "artificial_viscosity": Key(
-                    "float", "Monaghan artificial viscosity alpha", default=0.01, low=0.0, high=10.0
+                    "float", "Monaghan artificial viscosity alpha", default=0.01, low=0.0, high=10.0, scheme="wcsph"
                 ),
                 "viscosity_model": Key(
                     "choice",
                     "artificial (Monaghan 1992) or laminar (Morris 1997, uses material.viscosity)",
                     default="artificial",
                     choices=("artificial", "laminar"),
+                    scheme="wcsph",
                 ),
                 "boundary_model": Key(
                     "choice",
@@ -206,12 +215,14 @@ SCENE = Key(
                     "first layer half a spacing outside the wall face)",
                     default="dynamic",
                     choices=("dynamic", "adami"),
+                    scheme="wcsph",
                 ),
                 "density_model": Key(
                     "choice",
                     "continuity (with delta-SPH) or summation",
                     default="continuity",
                     choices=("continuity", "summation"),
+                    scheme="wcsph",
                 ),
                 "background_pressure": Key(
                     "float",
@@ -220,6 +231,7 @@ SCENE = Key(
                     default=0.0,
                     unit="Pa",
                     low=0.0,
+                    scheme="wcsph",
                 ),
                 "shifting": Key(
                     "float",
@@ -228,15 +240,69 @@ SCENE = Key(
                     default=0.0,
                     low=0.0,
                     high=2.0,
+                    scheme="wcsph",
                 ),
                 "cfl": Key(
-                    "float", "CFL number of the adaptive time step", default=0.2, low=0.0, high=1.0, low_open=True
+                    "float",
+                    "CFL number of the adaptive time step (wcsph: on the sound speed; dfsph: dt = cfl dp / max |v|)",
+                    default=0.2,
+                    low=0.0,
+                    high=1.0,
+                    low_open=True,
                 ),
                 "integrator": Key(
                     "choice",
                     "time integration: symplectic (2 force passes per step) or verlet (1 pass, as DualSPHysics)",
                     default="symplectic",
                     choices=("symplectic", "verlet"),
+                    scheme="wcsph",
+                ),
+                "dt_max": Key(
+                    "float",
+                    "largest time step (dfsph)",
+                    default=0.005,
+                    unit="s",
+                    low=0.0,
+                    low_open=True,
+                    scheme="dfsph",
+                ),
+                "density_tolerance": Key(
+                    "float",
+                    "dfsph density solver: iterate until the mean compression (rho* - rho0) / rho0 is at most this "
+                    "(at least 2 iterations)",
+                    default=0.0005,
+                    low=0.0,
+                    low_open=True,
+                    high=0.1,
+                    scheme="dfsph",
+                ),
+                "divergence_tolerance": Key(
+                    "float",
+                    "dfsph divergence solver: iterate until the mean dt drho/dt / rho0 is at most this",
+                    default=0.001,
+                    low=0.0,
+                    low_open=True,
+                    high=0.1,
+                    scheme="dfsph",
+                ),
+                "max_iterations": Key(
+                    "int",
+                    "dfsph: most iterations of each solver per step",
+                    default=100,
+                    low=2,
+                    high=10000,
+                    scheme="dfsph",
+                ),
+                "divergence_solver": Key(
+                    "bool", "dfsph: make each step's velocity divergence-free", default=True, scheme="dfsph"
+                ),
+                "xsph": Key(
+                    "float",
+                    "dfsph: XSPH velocity smoothing coefficient (0: off); material.viscosity gives the laminar term",
+                    default=0.0,
+                    low=0.0,
+                    high=1.0,
+                    scheme="dfsph",
                 ),
             },
         ),
@@ -453,6 +519,8 @@ def describe(key: Key = SCENE, path: str = "", indent: int = 0) -> list:
             lo = "" if sub.low is None else ("(" if sub.low_open else "[") + f"{sub.low:g}"
             hi = "" if sub.high is None else f"{sub.high:g}]"
             bits.append(f"range {lo or '(-inf'}, {hi or 'inf)'}")
+        if sub.scheme:
+            bits.append(f"{sub.scheme} only")
         if sub.default is REQUIRED:
             bits.append("required")
         elif sub.kind not in ("section", "blocks", "variants") and sub.default != "":

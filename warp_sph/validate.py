@@ -36,14 +36,25 @@ import time
 
 import numpy as np
 
+from warp_sph.registry import SCHEMES
+
 G = 9.81
+
+
+# The time-stepping scheme the cases run (``validate --scheme``); None: each scene's own.
+SCHEME = None
 
 
 def _scene(name):
     from warp_sph.references import scene_file
     from warp_sph.scene import load_scene
 
-    return load_scene(scene_file(name))
+    scene = load_scene(scene_file(name))
+    if SCHEME is not None:
+        # Every solver key is filled in (defaults), so the scene runs under another scheme with that scheme's
+        # defaults; the keys of its own scheme are then not read.
+        scene.solver.scheme = SCHEME
+    return scene
 
 
 def _probe_series(sim, times):
@@ -461,7 +472,12 @@ def main(argv=None) -> int:
     p.add_argument("--resolution", type=int, help="particles per reference length (see the case list)")
     p.add_argument("--convergence", action="store_true", help="also run at half and twice the resolution")
     p.add_argument("--out", help="output directory (default: validation/CASE)")
+    p.add_argument(
+        "--scheme", choices=sorted(SCHEMES), help="run the case with this solver.scheme (default: the scene's)"
+    )
     args = p.parse_args(argv)
+    global SCHEME
+    SCHEME = args.scheme
     res = args.resolution or CASES[args.case][1]
     if res < 3 or (args.convergence and res < 8):
         print(f"error: --resolution must be >= {8 if args.convergence else 3}, got {res}", file=sys.stderr)

@@ -77,11 +77,15 @@ class Scheme(abc.ABC):
     Attributes:
         consts: The device constants (:class:`~warp_sph.kernels.constants.SphConstants`).
         timer: The :class:`StageTimer` the stages report to (replace it to profile).
+        weakly_compressible: Class attribute: True where the time step follows the sound speed c0 (the run
+            then warns past Mach 0.1).
         steps_taken: Steps since the start of the run (restored on resume).
         halfway: None, or a callable a step calls with its half-step records (``Records``) and their particle
             ids before evaluating them, where the scheme has a half step (a decomposed run refreshes its halo
             copies there; it may synchronise and communicate, so a run that sets it is not captured).
     """
+
+    weakly_compressible = True
 
     def __init__(self, model: Model, scene, device, capacity: int = None, bounds: tuple = None, align: tuple = None):
         self.model = model
@@ -135,8 +139,12 @@ class Scheme(abc.ABC):
         return {}
 
     def pressure(self, rho: np.ndarray) -> np.ndarray:
-        """Pressure [Pa] of host densities [kg/m^3]."""
+        """Pressure [Pa] of host densities [kg/m^3] (a scheme with an equation of state)."""
         return self.model.pressure(rho)
+
+    def pressure_of(self, state: State) -> np.ndarray:
+        """Pressure [Pa] of the particles ``[0, n_active)`` of ``state``, in its order (host array)."""
+        return self.pressure(state.rho.numpy()[: self.n_active])
 
     def check(self, state: State) -> tuple:
         """Counts fluid particles that are non-finite or outside the domain.

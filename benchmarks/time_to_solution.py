@@ -1,0 +1,130 @@
+"""Time to solution: WCSPH against DFSPH on the same dam break, at the same spacing, on the same device, in one run.
+
+    python benchmarks/time_to_solution.py [--cases dam_break_2d dam_break_3d] [--device cpu] [--T 2.0]
+                                          [--resolution-2d 40] [--dp-3d 0.04] [--json FILE]
+
+Each case runs the shipped scene twice, once per scheme (DFSPH with its defaults; the scene's solver keys are
+those of WCSPH and are not read by DFSPH), to T = t sqrt(2 g / a) (a: the column's width), and prints wall-s per
+simulated second, steps, the mean dt, DFSPH's iterations per step and mean density error, and the surge front
+at T against its reference: in 2D Koshizuka & Oka's (1996) incompressible MPS computation (``warp_sph/data``),
+in 3D (SPHERIC Test 2, no front was measured) the WCSPH run's front. Targets (the DFSPH issue): DFSPH at least
+5x less wall time per simulated second than WCSPH at the same front accuracy, and on the CPU within 1.5x of
+SPlisHSPlasH's DFSPH at 1.3 ms of wall time per simulated second per fluid particle (one thread, its own dam
+break of 59.3 k fluid particles, on this project's 2-core machine kind), printed beside it as the baseline.
+"""
+
+import argparse
+import json
+import math
+import pathlib
+import sys
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+G = 9.81
+SPLISHSPLASH_MS_PER_SIM_S_PER_PARTICLE = 1.3
+
+
+def _front(sim, case):
+    """Surge front position [m] from the column's start: the largest x in 2D, the distance the water moved
+    towards x = 0 in 3D."""
+    x = sim.fluid()["position"][:, 0]
+    return float(x.max()) if case == "dam_break_2d" else float(1.992 - x.min())
+
+
+def run(case, scheme, device, big_t, resolution_2d, dp_3d):
+    from warp_sph.references import scene_file
+    from warp_sph.scene import load_scene
+    from warp_sph.simulation import Simulation
+
+    scene = load_scene(scene_file(case))
+    a = 0.05715 if case == "dam_break_2d" else 1.228
+    scene.particle_spacing = a / resolution_2d if case == "dam_break_2d" else dp_3d
+    scene.solver.scheme = scheme
+    scene.output.formats = []
+    sim = Simulation(scene, device=device)
+    t_end = big_t / math.sqrt(2 * G / a)
+    start = time.perf_counter()
+    sim.advance_to(t_end)
+    wall = time.perf_counter() - start
+    stats = sim.scheme.stats()
+    return {
+        "case": case,
+        "scheme": scheme,
+        "fluid": sim.n_fluid,
+        "boundary": sim.n_boundary,
+        "simulated_s": sim.time,
+        "steps": sim.steps,
+        "mean_dt_s": sim.time / sim.steps,
+        "wall_s": wall,
+        "wall_per_sim_s": wall / sim.time,
+        "ms_per_sim_s_per_fluid_particle": 1e3 * wall / sim.time / sim.n_fluid,
+        "iterations": stats.get("mean_iterations"),
+        "divergence_iterations": stats.get("mean_divergence_iterations"),
+        "mean_density_error": stats.get("mean_density_error"),
+        "front_over_a": _front(sim, case) / a,
+        "T": big_t,
+    }
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--cases", nargs="+", default=["dam_break_2d", "dam_break_3d"])
+    p.add_argument("--device", default=None)
+    p.add_argument("--T", type=float, default=2.0, help="dimensionless end time T = t sqrt(2 g / a)")
+    p.add_argument("--resolution-2d", type=int, default=40, help="a / dp of the 2D case (shipped: 40)")
+    p.add_argument("--dp-3d", type=float, default=0.04, help="spacing of the 3D case [m] (shipped: 0.04)")
+    p.add_argument("--json", help="write the rows here")
+    args = p.parse_args(argv)
+    import numpy as np
+    import warp as wp
+
+    from warp_sph.references import load_csv
+
+    wp.config.quiet = True
+    wp.init()
+    device = args.device or ("cuda:0" if wp.is_cuda_available() else "cpu")
+    print(f"device {device} ({wp.get_device(device).name}), T = {args.T}")
+    rows = []
+    for case in args.cases:
+        pair = {s: run(case, s, device, args.T, args.resolution_2d, args.dp_3d) for s in ("wcsph", "dfsph")}
+        if case == "dam_break_2d":
+            ko = load_csv("koshizuka_oka_1996_mps_front.csv")
+            ref, ref_name = float(np.interp(args.T, ko[:, 0], ko[:, 1])), "Koshizuka & Oka"
+        else:
+            ref, ref_name = pair["wcsph"]["front_over_a"], "WCSPH"
+        for r in pair.values():
+            r["front_reference"], r["front_reference_name"] = ref, ref_name
+            r["front_error"] = r["front_over_a"] / ref - 1.0
+            rows.append(r)
+        speedup = pair["wcsph"]["wall_per_sim_s"] / pair["dfsph"]["wall_per_sim_s"]
+        pair["dfsph"]["speedup_over_wcsph"] = speedup
+        print(f"\n{case}: {pair['wcsph']['fluid']} fluid + {pair['wcsph']['boundary']} boundary particles")
+        print(
+            "| scheme | steps | mean dt [s] | wall [s] | wall-s per sim-s | ms per sim-s per fluid particle "
+            f"| iterations (density / divergence) | mean density error | front Z at T | vs {ref_name} |"
+        )
+        print("|---|---|---|---|---|---|---|---|---|---|")
+        for s, r in pair.items():
+            its = f"{r['iterations']:.1f} / {r['divergence_iterations']:.1f}" if r["iterations"] is not None else "-"
+            err = f"{100 * r['mean_density_error']:.3f} %" if r["mean_density_error"] is not None else "-"
+            print(
+                f"| {s} | {r['steps']} | {r['mean_dt_s']:.2e} | {r['wall_s']:.1f} | {r['wall_per_sim_s']:.1f} "
+                f"| {r['ms_per_sim_s_per_fluid_particle']:.2f} | {its} | {err} | {r['front_over_a']:.3f} "
+                f"| {100 * r['front_error']:+.1f} % |"
+            )
+        print(f"DFSPH: {speedup:.2f}x less wall time per simulated second than WCSPH (target 5x)")
+        if device == "cpu":
+            ms = pair["dfsph"]["ms_per_sim_s_per_fluid_particle"]
+            print(
+                f"DFSPH: {ms:.2f} ms per simulated second per fluid particle; SPlisHSPlasH (one thread, its own dam "
+                f"break): {SPLISHSPLASH_MS_PER_SIM_S_PER_PARTICLE} ms (target: within 1.5x, {ms / 1.3:.2f}x)"
+            )
+    if args.json:
+        pathlib.Path(args.json).write_text(json.dumps(rows, indent=1))
+
+
+if __name__ == "__main__":
+    main()

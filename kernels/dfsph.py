@@ -1,0 +1,550 @@
+"""Divergence-free SPH (Bender & Koschier, SCA 2015; IEEE TVCG 23, 2017): the passes over neighbours and the
+per-particle kernels of one step.
+
+Notation as in :mod:`warp_sph.kernels.wcsph` (r_ij = x_i - x_j, grad_i W_ij = r_ij / r W'(r)). Boundary
+particles are the project's wall particles (support-thick layers on the scene's lattice: box and tank walls,
+mesh shells); each weighs the fluid's mass m. They move only with their wall (velocity v_b, the wall's), and
+they take part in the pressure solve as unknowns that do not move (pressure boundaries): a wall particle's own
+density error gets a stiffness k_b like a fluid particle's, so the wall pushes back as hard as the fluid
+presses. Measured on a still tank (dp = 0.02 m), the two simpler walls fail: a wall term of k_i alone is a wall
+of zero pressure (the bottom layer is driven into the floor faster than it falls), and mirroring p_b = p_i
+makes the velocity correction the transpose of no density operator, and the sweeps diverge.
+
+Per step, for every particle i (a wall particle's sums run over its fluid neighbours; rho_wall,b is the part
+of its density from the wall particles around it, fixed, ``WALL_DENSITY``):
+    density            rho_i = sum_j m W_ij (self included) [+ rho_wall,b]
+    DFSPH factor       alpha_i = rho_i / (|sum_j m grad W_ij|^2 + sum_{j fluid} |m grad W_ij|^2)   fluid
+                       alpha_b = rho_b / max(sum_{j fluid} |m grad W_bj|^2, wall_coupling)        wall
+    density change     rhodot_i = sum_j m (v_i - v_j) . grad W_ij
+    error              e_i = c (rho_i - rho0) + dt rhodot_i   c = 0: divergence solver, 1: density solver
+    stiffness          k_i = omega e_i alpha_i / (dt^2 rho_i)  [m^5/(kg s^2)], a pressure over rho^2
+    velocity update    v_i -= dt sum_j m (k_i + k_j) grad W_ij  (fluid i only)
+The velocity update is then minus the transpose of the density-change operator, so each solver is a
+symmetric positive semi-definite system A k = e, and alpha is its Jacobi diagonal; omega relaxes the sweeps
+(``DfsphInputs.omega``, set per scene from the system's largest eigenvalue, ``warp_sph.schemes.dfsph``). A
+wall particle barely reached by fluid has a small diagonal and would take a huge step; ``wall_coupling`` (a
+fraction of a fluid particle's diagonal in a full lattice) bounds it. The sum of k over a step is kept
+non-negative (projected Jacobi): a negative error takes back pressure applied earlier (the warm start's
+included) but never pulls, so a free surface is never pulled back; the convergence test reads the mean of
+the complementarity residual over fluid particles (compression, and expansion where pressure still pushes).
+The pressure that did the work over the step is p_i = rho_i^2 sum(k_i) over both solvers.
+
+Non-pressure forces: gravity and body force, and the laminar viscosity
+    a_visc,i = 2 (d + 2) nu sum_j m / rho_j (v_ij . r_ij) / (r^2 + 0.01 h^2) grad W_ij     (Monaghan 2005 form)
+explicit, with the viscous time-step bound 0.125 h^2 / nu; optionally XSPH smoothing
+    v_i += xsph sum_{j fluid} m / rho_j (v_j - v_i) W_ij                                   (Monaghan 1989)
+Here h is ``consts.half_support``.
+"""
+
+import functools
+
+import warp as wp
+from warp_sph.kernels.constants import Records, SphConstants, owns, wrap_position, xyz
+from warp_sph.kernels.neighbours import NeighbourPass
+from warp_sph.kernels.smoothing import kernel_grad, kernel_w
+
+wp.set_module_options({"enable_backward": False})
+
+# Indices into the solver counters (``DfsphInputs.solver`` picks one).
+DENSITY_SOLVER = wp.constant(0)
+DIVERGENCE_SOLVER = wp.constant(1)
+
+
+@wp.struct
+class DfsphInputs:
+    """What the DFSPH passes read besides the records, all in cell order.
+
+    Attributes:
+        rho: (n,) summation density [kg/m^3] (rho0 for boundary particles).
+        alpha: (n,) DFSPH factor [m^5/kg] (0 for boundary particles).
+        vel: (n,) velocity [m/s] being corrected (boundary particles: their wall's).
+        kappa: (n,) stiffness k [m^5/(kg s^2)] the velocity pass applies.
+        wall_rho: (n,) a boundary particle's density from the wall particles around it [kg/m^3] (0 for fluid).
+        wall_coupling: the least sum_{j fluid} |m grad W_bj|^2 of a wall particle that takes part in the solvers
+            [kg^2/m^8] (a fraction of a fluid particle's in a full lattice).
+        done: (2,) int: 1 once a solver has converged this step (its passes then do nothing).
+        solver: which solver's ``done`` entry these passes obey (DENSITY_SOLVER or DIVERGENCE_SOLVER).
+        density_weight: c in the error (1: density solver, 0: divergence solver).
+        dt: the step [s].
+        accumulate: 1: the velocity pass adds the k it applies to ``DfsphOutputs.kappa_sum`` (0: warm start).
+        omega: the Jacobi relaxation (``warp_sph.schemes.dfsph.Dfsph.relaxation``).
+    """
+
+    rho: wp.array[float]
+    alpha: wp.array[float]
+    vel: wp.array[wp.vec3]
+    kappa: wp.array[float]
+    wall_rho: wp.array[float]
+    wall_coupling: float
+    done: wp.array[int]
+    solver: int
+    density_weight: float
+    dt: float
+    accumulate: int
+    omega: float
+
+
+@wp.struct
+class DfsphOutputs:
+    """What the DFSPH passes write, in cell order (each pass writes its own entries).
+
+    Attributes:
+        rho: (n,) summation density [kg/m^3] (density pass).
+        alpha: (n,) DFSPH factor [m^5/kg] (density pass).
+        vel: (n,) corrected velocity [m/s] (velocity pass, in place; forces pass, into a second array).
+        kappa: (n,) stiffness from the current error (error pass).
+        kappa_sum: (n,) stiffness applied so far this step, per solver (velocity pass).
+        error_sum: (1,) sum over fluid particles of the error e_i [kg/m^3] (error pass; zeroed by ``converge``).
+    """
+
+    rho: wp.array[float]
+    alpha: wp.array[float]
+    vel: wp.array[wp.vec3]
+    kappa: wp.array[float]
+    kappa_sum: wp.array[float]
+    error_sum: wp.array[float]
+
+
+# --- the walls' own density: sum over wall particles of m W ----------------------------------------------------
+
+
+@wp.struct
+class WallDensityInputs:
+    """Attributes: ids: (n,) original particle index of each cell-ordered particle."""
+
+    ids: wp.array[int]
+
+
+@wp.struct
+class WallDensityOutputs:
+    """Attributes: wall_rho_by_id: (n_model,) by particle id, a boundary particle's density from the wall
+    particles around it [kg/m^3]."""
+
+    wall_rho_by_id: wp.array[float]
+
+
+@wp.struct
+class SumParticle:
+    x: wp.vec3
+    active: bool
+    s: float
+
+
+@wp.func
+def _wall_rho_begin(i: int, consts: SphConstants, rec: Records, inputs: WallDensityInputs):
+    q = SumParticle()
+    q.x = xyz(rec.x_rho[i])
+    q.active = rec.x_rho[i][3] < 0.0
+    q.s = 0.0
+    return q
+
+
+@wp.func
+def _wall_rho_pair(
+    q: SumParticle,
+    j: int,
+    aj: wp.vec4,
+    rij: wp.vec3,
+    r2: float,
+    consts: SphConstants,
+    rec: Records,
+    inputs: WallDensityInputs,
+    outputs: WallDensityOutputs,
+):
+    out = q
+    if aj[3] < 0.0:
+        out.s += kernel_w(consts.kernel, wp.sqrt(r2))
+    return out
+
+
+@wp.func
+def _wall_rho_finish(
+    i: int, q: SumParticle, consts: SphConstants, rec: Records, inputs: WallDensityInputs, outputs: WallDensityOutputs
+):
+    if q.active:
+        outputs.wall_rho_by_id[inputs.ids[i]] = consts.mass * q.s
+
+
+WALL_DENSITY = NeighbourPass(
+    "dfsph_wall_density", WallDensityInputs, WallDensityOutputs, _wall_rho_begin, _wall_rho_pair, _wall_rho_finish
+)
+
+
+# --- density and DFSPH factor --------------------------------------------------------------------------------
+
+
+@wp.struct
+class FactorParticle:
+    x: wp.vec3
+    active: bool
+    fluid: bool
+    rho: float
+    grad: wp.vec3
+    grad2: float
+
+
+@wp.func
+def _factor_begin(i: int, consts: SphConstants, rec: Records, inputs: DfsphInputs):
+    q = FactorParticle()
+    q.x = xyz(rec.x_rho[i])
+    q.active = True
+    q.fluid = rec.x_rho[i][3] > 0.0
+    q.rho = inputs.wall_rho[i]
+    q.grad = wp.vec3(0.0)
+    q.grad2 = 0.0
+    return q
+
+
+@wp.func
+def _factor_pair(
+    q: FactorParticle,
+    j: int,
+    aj: wp.vec4,
+    rij: wp.vec3,
+    r2: float,
+    consts: SphConstants,
+    rec: Records,
+    inputs: DfsphInputs,
+    outputs: DfsphOutputs,
+):
+    out = q
+    if q.fluid or aj[3] > 0.0:  # a wall particle's wall neighbours are in wall_rho
+        r = wp.sqrt(r2)
+        out.rho += consts.mass * kernel_w(consts.kernel, r)
+        g = consts.mass * kernel_grad(consts.kernel, rij, r)
+        out.grad += g
+        if aj[3] > 0.0:
+            out.grad2 += wp.dot(g, g)
+    return out
+
+
+@wp.func
+def _factor_finish(
+    i: int, q: FactorParticle, consts: SphConstants, rec: Records, inputs: DfsphInputs, outputs: DfsphOutputs
+):
+    den = q.grad2  # a wall particle does not move: only its fluid neighbours' corrections change its error
+    if q.fluid:
+        den += wp.dot(q.grad, q.grad)
+    elif den > 0.0:
+        # A wall particle barely reached by fluid has a small diagonal and would take a large Jacobi step; at
+        # least wall_coupling keeps its step within the fluid's. One no fluid reaches gets no pressure.
+        den = wp.max(den, inputs.wall_coupling)
+    a = float(0.0)
+    if den > 0.0:
+        a = q.rho / den  # no neighbour that can move: no pressure
+    outputs.rho[i] = wp.max(q.rho, 1.0e-6 * consts.rho0)
+    outputs.alpha[i] = a
+
+
+FACTOR = NeighbourPass(
+    "dfsph_factor",
+    DfsphInputs,
+    DfsphOutputs,
+    _factor_begin,
+    _factor_pair,
+    _factor_finish,
+    boundary_sees_fluid_only=True,
+)
+
+
+# --- the error and its stiffness ------------------------------------------------------------------------------
+
+
+@wp.struct
+class ErrorParticle:
+    x: wp.vec3
+    active: bool
+    fluid: bool
+    v: wp.vec3
+    rhodot: float
+
+
+@wp.func
+def _solving(inputs: DfsphInputs):
+    """The current solver has not converged (its passes then do nothing)."""
+    return inputs.done[inputs.solver] == 0
+
+
+@wp.func
+def _error_begin(i: int, consts: SphConstants, rec: Records, inputs: DfsphInputs):
+    q = ErrorParticle()
+    q.x = xyz(rec.x_rho[i])
+    q.active = _solving(inputs)
+    q.fluid = rec.x_rho[i][3] > 0.0
+    q.v = inputs.vel[i]
+    q.rhodot = 0.0
+    return q
+
+
+@wp.func
+def _error_pair(
+    q: ErrorParticle,
+    j: int,
+    aj: wp.vec4,
+    rij: wp.vec3,
+    r2: float,
+    consts: SphConstants,
+    rec: Records,
+    inputs: DfsphInputs,
+    outputs: DfsphOutputs,
+):
+    out = q
+    if q.fluid or aj[3] > 0.0:  # walls do not compress each other
+        g = kernel_grad(consts.kernel, rij, wp.sqrt(r2))
+        out.rhodot += consts.mass * wp.dot(q.v - inputs.vel[j], g)
+    return out
+
+
+@wp.func
+def _error_finish(
+    i: int, q: ErrorParticle, consts: SphConstants, rec: Records, inputs: DfsphInputs, outputs: DfsphOutputs
+):
+    if q.active:
+        rho = inputs.rho[i]
+        e = inputs.density_weight * (rho - consts.rho0) + inputs.dt * q.rhodot
+        k = inputs.omega * e * inputs.alpha[i] / (inputs.dt * inputs.dt * rho)
+        # Projected Jacobi: a negative error may take back pressure applied earlier (the warm start's included)
+        # but never make the total negative, so a free surface is never pulled and an over-pressure relaxes.
+        total = outputs.kappa_sum[i]
+        outputs.kappa[i] = wp.max(k, -total)
+        if q.fluid and owns(consts, q.x):
+            # The residual of the complementarity problem: compression, and expansion where pressure pushes.
+            r = wp.max(e, 0.0)
+            if total > 0.0:
+                r = wp.abs(e)
+            wp.atomic_add(outputs.error_sum, 0, r)
+
+
+ERROR = NeighbourPass(
+    "dfsph_error", DfsphInputs, DfsphOutputs, _error_begin, _error_pair, _error_finish, boundary_sees_fluid_only=True
+)
+
+
+# --- the velocity correction ----------------------------------------------------------------------------------
+
+
+@wp.struct
+class CorrectParticle:
+    x: wp.vec3
+    active: bool
+    k: float
+    dv: wp.vec3
+
+
+@wp.func
+def _correct_begin(i: int, consts: SphConstants, rec: Records, inputs: DfsphInputs):
+    q = CorrectParticle()
+    q.x = xyz(rec.x_rho[i])
+    q.active = rec.x_rho[i][3] > 0.0 and _solving(inputs)
+    q.k = inputs.kappa[i]
+    q.dv = wp.vec3(0.0)
+    return q
+
+
+@wp.func
+def _correct_pair(
+    q: CorrectParticle,
+    j: int,
+    aj: wp.vec4,
+    rij: wp.vec3,
+    r2: float,
+    consts: SphConstants,
+    rec: Records,
+    inputs: DfsphInputs,
+    outputs: DfsphOutputs,
+):
+    out = q
+    g = kernel_grad(consts.kernel, rij, wp.sqrt(r2))
+    out.dv -= (consts.mass * (q.k + inputs.kappa[j])) * g
+    return out
+
+
+@wp.func
+def _correct_finish(
+    i: int, q: CorrectParticle, consts: SphConstants, rec: Records, inputs: DfsphInputs, outputs: DfsphOutputs
+):
+    if q.active:
+        outputs.vel[i] = inputs.vel[i] + inputs.dt * q.dv
+    # Walls do not move, but their stiffness adds up like the fluid's (the warm start, the projection).
+    if inputs.accumulate != 0 and _solving(inputs):
+        outputs.kappa_sum[i] = outputs.kappa_sum[i] + inputs.kappa[i]
+
+
+CORRECT = NeighbourPass(
+    "dfsph_correct",
+    DfsphInputs,
+    DfsphOutputs,
+    _correct_begin,
+    _correct_pair,
+    _correct_finish,
+    boundary_sees_fluid_only=True,
+)
+
+
+# --- non-pressure forces --------------------------------------------------------------------------------------
+
+
+@wp.struct
+class ForceParticle:
+    x: wp.vec3
+    active: bool
+    v: wp.vec3
+    acc: wp.vec3
+    smooth: wp.vec3
+
+
+@functools.cache
+def forces_pass(laminar: bool, xsph: bool) -> NeighbourPass:
+    """Gravity, body force, laminar viscosity (``laminar``) and XSPH smoothing (``xsph``), fixed at compile
+    time: v_out = v + dt a + xsph sum (...). Reads ``inputs.vel``, writes ``outputs.vel`` (another array).
+    ``inputs.density_weight`` carries the XSPH coefficient."""
+
+    @wp.func
+    def begin(i: int, consts: SphConstants, rec: Records, inputs: DfsphInputs):
+        q = ForceParticle()
+        q.x = xyz(rec.x_rho[i])
+        q.active = rec.x_rho[i][3] > 0.0 and wp.static(laminar or xsph)
+        q.v = inputs.vel[i]
+        q.acc = wp.vec3(0.0)
+        q.smooth = wp.vec3(0.0)
+        return q
+
+    @wp.func
+    def pair(
+        q: ForceParticle,
+        j: int,
+        aj: wp.vec4,
+        rij: wp.vec3,
+        r2: float,
+        consts: SphConstants,
+        rec: Records,
+        inputs: DfsphInputs,
+        outputs: DfsphOutputs,
+    ):
+        out = q
+        vol = consts.mass / inputs.rho[j]
+        vij = q.v - inputs.vel[j]
+        r = wp.sqrt(r2)
+        if wp.static(laminar):
+            h2 = consts.half_support * consts.half_support
+            g = kernel_grad(consts.kernel, rij, r)
+            out.acc += (vol * wp.dot(vij, rij) / (r2 + 0.01 * h2)) * g
+        if wp.static(xsph):
+            if aj[3] > 0.0:
+                out.smooth -= (vol * kernel_w(consts.kernel, r)) * vij
+        return out
+
+    @wp.func
+    def finish(
+        i: int, q: ForceParticle, consts: SphConstants, rec: Records, inputs: DfsphInputs, outputs: DfsphOutputs
+    ):
+        v = inputs.vel[i]
+        if rec.x_rho[i][3] > 0.0:
+            a = consts.gravity + consts.body_force
+            if wp.static(laminar):
+                a += (2.0 * float(consts.dimensions + 2) * consts.nu) * q.acc
+            v = v + inputs.dt * a
+            if wp.static(xsph):
+                v += inputs.density_weight * q.smooth
+        outputs.vel[i] = v
+
+    name = "dfsph_forces" + ("_laminar" if laminar else "") + ("_xsph" if xsph else "")
+    return NeighbourPass(name, DfsphInputs, DfsphOutputs, begin, pair, finish)
+
+
+# --- per-particle kernels -------------------------------------------------------------------------------------
+
+
+@wp.kernel
+def start_step(
+    rec: Records,
+    ids: wp.array[int],
+    kappa_by_id: wp.array2d[float],
+    wall_rho_by_id: wp.array[float],
+    warm: float,
+    vel_out: wp.array[wp.vec3],
+    kappa_sum_out: wp.array2d[float],
+    wall_rho_out: wp.array[float],
+):
+    """Cell-ordered velocities (walls: their own), walls' own density and ``warm`` times the previous step's
+    stiffness sums by id (the solvers' warm start; row 0 density, row 1 divergence)."""
+    i = wp.tid()
+    pid = ids[i]
+    vel_out[i] = xyz(rec.v_p[i])
+    wall_rho_out[i] = wall_rho_by_id[pid]
+    kappa_sum_out[0, i] = warm * kappa_by_id[0, pid]
+    kappa_sum_out[1, i] = warm * kappa_by_id[1, pid]
+
+
+@wp.kernel
+def converge(
+    solver: int,
+    n_fluid: float,
+    rho0: float,
+    tolerance: float,
+    min_iterations: int,
+    max_iterations: int,
+    error_sum: wp.array[float],
+    iterations: wp.array[int],
+    error: wp.array[float],
+    done: wp.array[int],
+):
+    """One thread, after each error pass of ``solver``: marks the solver done once the mean error over ``n_fluid``
+    particles, relative to rho0, is at most ``tolerance`` after at least ``min_iterations`` corrections, or after
+    ``max_iterations``; otherwise counts the correction that follows. Zeroes ``error_sum`` for the next pass."""
+    if done[solver] != 0:
+        error_sum[0] = 0.0
+        return
+    it = iterations[solver]  # corrections applied so far
+    mean = error_sum[0] / (wp.max(n_fluid, 1.0) * rho0)
+    error[solver] = mean
+    error_sum[0] = 0.0
+    if (it >= min_iterations and mean <= tolerance) or it >= max_iterations:
+        done[solver] = 1
+    else:
+        iterations[solver] = it + 1  # the correction that follows
+
+
+@wp.kernel
+def finish_step(
+    consts: SphConstants,
+    rec: Records,
+    ids: wp.array[int],
+    vel: wp.array[wp.vec3],
+    rho: wp.array[float],
+    kappa_sum: wp.array2d[float],
+    dt: float,
+    x_out: wp.array[wp.vec3],
+    v_out: wp.array[wp.vec3],
+    rho_out: wp.array[float],
+    ids_out: wp.array[int],
+    kappa_by_id_out: wp.array2d[float],
+    speed2_out: wp.array[float],
+):
+    """x^{n+1} = x^n + dt v^{n+1} for fluid particles (walls stay: their motion moves them), the state in cell
+    order, the stiffness sums by id for the next warm start, and the largest |v|^2 of owned fluid [m^2/s^2]."""
+    i = wp.tid()
+    a = rec.x_rho[i]
+    pid = ids[i]
+    x = xyz(a)
+    v = xyz(rec.v_p[i])
+    if a[3] > 0.0:
+        v = vel[i]
+        x = wrap_position(consts, x + dt * v)
+        if owns(consts, x):
+            wp.atomic_max(speed2_out, 0, wp.dot(v, v))
+    x_out[i] = x
+    v_out[i] = v
+    rho_out[i] = rho[i]
+    ids_out[i] = pid
+    kappa_by_id_out[0, pid] = kappa_sum[0, i]
+    kappa_by_id_out[1, pid] = kappa_sum[1, i]
+
+
+@wp.kernel
+def pressure_by_id(rho: wp.array[float], ids: wp.array[int], kappa_by_id: wp.array2d[float], p_out: wp.array[float]):
+    """p_i = rho_i^2 (k_density + k_divergence) [Pa], in state order."""
+    i = wp.tid()
+    pid = ids[i]
+    r = rho[i]
+    p_out[i] = r * r * (kappa_by_id[0, pid] + kappa_by_id[1, pid])

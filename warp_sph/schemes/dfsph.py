@@ -1,0 +1,365 @@
+"""Divergence-free SPH (``solver.scheme: dfsph``; Bender & Koschier 2015, 2017): one step is the pipeline
+
+    neighbours (sort by cell, pack records) -> density and factor
+    -> divergence solver (warm-started) -> non-pressure forces -> density solver (warm-started) -> advect
+
+with one neighbour search per step, in SPlisHSPlasH's order: the divergence solver makes the velocity of the
+step's start divergence-free at the step's positions, the density solver makes the predicted density of the
+step's end the rest density. The time step follows the CFL condition on the fastest fluid particle (not the
+sound speed): dt = cfl dp / max |v|, at most ``solver.dt_max`` and the laminar viscosity's bound.
+
+The solvers' iterations are Jacobi sweeps of two passes over neighbours (the error and its stiffness, then
+the velocity correction); their mean-error reduction and the convergence test stay on the device (a
+one-thread kernel sets a done flag that the following passes obey), and the host reads the flag only after a
+batch of iterations (``min_iterations + 1`` sweeps, then 2, 4, 8, ...): a converged solver's extra sweeps cost a
+launch each, not a round trip per iteration. The equations are in :mod:`warp_sph.kernels.dfsph`.
+"""
+
+import math
+
+import numpy as np
+import warp as wp
+
+from warp_sph.cells import CellList
+from warp_sph.kernels import dfsph as kd
+from warp_sph.kernels import neighbours as kn
+from warp_sph.schemes.base import Scheme
+from warp_sph.schemes.wcsph import Sorted
+from warp_sph.smoothing import kernel_values
+from warp_sph.state import State
+
+# Fewest velocity corrections per step of the density solver (Bender & Koschier 2017) and of the divergence
+# solver (SPlisHSPlasH's default).
+DENSITY_MIN_ITERATIONS = 2
+DIVERGENCE_MIN_ITERATIONS = 1
+# A wall particle's Jacobi diagonal is at least this fraction of a fluid particle's in a full lattice
+# (kernels.dfsph: a wall particle barely reached by fluid would otherwise take a huge step).
+WALL_COUPLING = 0.5
+# Jacobi sweeps k -> k + omega D^-1 (e - A k) converge for omega < 2 / lambda_max(D^-1 A). lambda_max grows with the
+# kernel's reach (power iteration on the still tank's lattice, Wendland C2, 2D: 2.6 at h = 1.3 dp, 5.6 at
+# h = 2 dp, walls included or not), so the unrelaxed sweep diverges at both; it is estimated for each scene at
+# its start and omega takes OMEGA_LIMIT_FRACTION of the limit, for the margin the flow's disorder needs (0.75 of
+# it took 17 density iterations per step on the still tank at h = 2 dp against 25 at 0.5, with no other gain).
+POWER_ITERATIONS = 40
+OMEGA_LIMIT_FRACTION = 0.5
+# Fraction of the last step's stiffness each solver starts from. Measured on the still tank (dp = 0.02 m,
+# h = 2 dp, 2 s): 1.0 (the full warm start) loses a particle through the floor at 1.37 s; 0.5 leaves an rms
+# speed of 0.032 m/s in 28 density iterations per step; 0 the same speed in 48.
+WARM_START = 0.5
+
+
+def _lattice_radii(model, kernel) -> np.ndarray:
+    """Distances [m] from one particle of the fluid's lattice (cell volume m / rho0) to the others within the
+    support, itself included."""
+    d = model.dimensions
+    s = (model.mass / model.rho0) ** (1.0 / d)
+    reach = int(np.ceil(kernel.support / s)) + 1
+    axes = [np.arange(-reach, reach + 1)] * d
+    offsets = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, d) * s
+    r = np.linalg.norm(offsets, axis=1)
+    return r[r < kernel.support]
+
+
+def lattice_density(model, kernel, device) -> float:
+    """sum_k m W(|x_k|) over the fluid's lattice [kg/m^3]."""
+    return float(model.mass * np.sum(kernel_values(kernel, _lattice_radii(model, kernel), device), dtype=np.float64))
+
+
+def lattice_coupling(model, consts, device) -> float:
+    """sum_k |m grad W(x_k)|^2 over the fluid's lattice [kg^2/m^8], with the solver's mass (dW/dr by central
+    differences of W)."""
+    kernel = consts.kernel
+    r = _lattice_radii(model, kernel)
+    r = r[r > 0.0]
+    eps = 1.0e-4 * kernel.h
+    dw = (kernel_values(kernel, r + eps, device) - kernel_values(kernel, r - eps, device)) / (2.0 * eps)
+    return float(np.sum((consts.mass * dw) ** 2, dtype=np.float64))
+
+
+class Dfsph(Scheme):
+    """Divergence-free SPH with the project's wall particles as pressure boundaries; see the module docstring
+    and :class:`~warp_sph.schemes.base.Scheme`.
+
+    Attributes:
+        lambda_max: The solvers' largest eigenvalue (Jacobi-scaled) at the start of the run (``prepare``).
+        last: The last step's iterations and mean errors per solver.
+        totals: Host counters over the run: steps, density and divergence iterations, host reads of the flags.
+    """
+
+    weakly_compressible = False
+
+    def __init__(self, model, scene, device, capacity=None, bounds=None, align=None):
+        super().__init__(model, scene, device, capacity, bounds, align)
+        cfg = scene.solver
+        self.cfl = float(cfg.cfl)
+        # The summation density of the fluid's own lattice is not exactly rho0 (m = rho0 per lattice cell, and the
+        # sum m W over a lattice differs from the integral of W: +0.12 % for Wendland C2 at h = 2 dp in 2D); the
+        # solver would expand the still lattice by that much in its first step. The mass it sums with is scaled
+        # so the lattice reads rho0 (as SPlisHSPlasH's lattice volume factor does).
+        self.lattice_density = lattice_density(model, self.consts.kernel, self.device)
+        self.consts.mass = float(model.mass * model.rho0 / self.lattice_density)
+        self.dt_max = float(cfg.dt_max)
+        self.tolerance = (float(cfg.density_tolerance), float(cfg.divergence_tolerance))
+        self.max_iterations = int(cfg.max_iterations)
+        self.divergence = bool(cfg.divergence_solver)
+        nu = float(scene.material.viscosity)
+        self.xsph = float(cfg.xsph)
+        self.viscous_dt = 0.125 * model.half_support**2 / nu if nu > 0.0 else math.inf
+        self.forces_pass = kd.forces_pass(nu > 0.0, self.xsph > 0.0)
+        d, n, dev = model.dimensions, self.n, self.device
+        period = model.period if model.period is not None else np.zeros(3)
+        self.cells = CellList(*self.bounds, model.support, n, d, dev, period=period, align=self.align, ids=model.n)
+        self.sorted = Sorted(n, dev)
+        self.reach = wp.zeros(1, dtype=float, device=dev)  # records are evaluated where they were binned
+        # Per particle, cell order: density, factor, the two velocities of a step (after
+        # the divergence solver; after the non-pressure forces and the density solver), the current stiffness
+        # and the stiffness applied so far per solver (row 0 density, row 1 divergence).
+        self.rho = wp.zeros(n, dtype=float, device=dev)
+        self.alpha = wp.zeros(n, dtype=float, device=dev)
+        self.vel = wp.zeros(n, dtype=wp.vec3, device=dev)
+        self.vel_star = wp.zeros(n, dtype=wp.vec3, device=dev)
+        self.kappa = wp.zeros(n, dtype=float, device=dev)
+        self.kappa_sum = wp.zeros((2, n), dtype=float, device=dev)
+        # By particle id, over steps: the last step's stiffness sums (the warm start, the pressure output).
+        self.kappa_by_id = wp.zeros((2, model.n), dtype=float, device=dev)
+        self.wall_rho_by_id = wp.zeros(model.n, dtype=float, device=dev)
+        self.wall_rho = wp.zeros(n, dtype=float, device=dev)
+        self._pressure = wp.zeros(n, dtype=float, device=dev)
+        # Device-side solver state: done flags, corrections taken, last mean error, the error sum.
+        self.done = wp.zeros(2, dtype=int, device=dev)
+        self._never = wp.zeros(2, dtype=int, device=dev)
+        self.iterations = wp.zeros(2, dtype=int, device=dev)
+        self.error = wp.zeros(2, dtype=float, device=dev)
+        self.error_sum = wp.zeros(1, dtype=float, device=dev)
+        self.speed2 = wp.zeros(1, dtype=float, device=dev)
+        self._in = kd.DfsphInputs()
+        self._in.rho, self._in.alpha, self._in.kappa = self.rho, self.alpha, self.kappa
+        self._in.done = self.done
+        self._in.wall_rho = self.wall_rho
+        self._in.wall_coupling = WALL_COUPLING * lattice_coupling(model, self.consts, dev)
+        self._in.omega = 1.0
+        self.lambda_max = 1.0
+        self._in.accumulate = 1
+        self._out = kd.DfsphOutputs()
+        self._out.rho, self._out.alpha, self._out.kappa = self.rho, self.alpha, self.kappa
+        self._out.error_sum = self.error_sum
+        self.last = {"iterations": 0, "divergence_iterations": 0, "density_error": 0.0, "divergence_error": 0.0}
+        self.totals = {"steps": 0, "iterations": 0, "divergence_iterations": 0, "flag_reads": 0, "density_error": 0.0}
+        self._n_fluid_active = float(model.n_fluid)
+
+    # --- the Scheme interface ---------------------------------------------------------------------------
+    def new_state(self) -> State:
+        return State(self.n, self.device)
+
+    @property
+    def nbytes(self) -> int:
+        """Device memory of the scratch (records, per-particle solver arrays, by-id arrays, cell list) [bytes]."""
+        n, n_model = self.n, self.model.n
+        return self.sorted.nbytes + n * (4 * 5 + 12 * 2 + 4) + n_model * 12 + self.cells.nbytes
+
+    def set_active(self, n_active: int):
+        super().set_active(n_active)
+        self.cells.n_active = self.n_active
+        self._n_fluid_active = float(self.n_fluid - (self.n - self.n_active))
+
+    def prepare(self, state: State):
+        self.wall_densities(state)
+        self.lambda_max = self.spectral_radius(state)
+        self._in.omega = OMEGA_LIMIT_FRACTION * 2.0 / self.lambda_max
+        speed2 = np.max(np.sum(state.v.numpy()[: self.n_active] ** 2, axis=1), initial=0.0)
+        self.speed2.fill_(float(speed2))
+
+    def stable_dt(self) -> float:
+        """dt = min(cfl dp / max |v|, dt_max, 0.125 h^2 / nu) [s], from the last step's velocities."""
+        vmax = math.sqrt(max(float(self.speed2.numpy()[0]), 0.0))
+        dt = self.cfl * self.model.dp / vmax if vmax > 0.0 else math.inf
+        return min(dt, self.dt_max, self.viscous_dt)
+
+    def stats(self) -> dict:
+        """The last step's iterations and mean errors (relative to rho0), and the run's means per step (the progress
+        line and run.json show them)."""
+        steps = max(self.totals["steps"], 1)
+        return {
+            **self.last,
+            "mean_iterations": self.totals["iterations"] / steps,
+            "mean_divergence_iterations": self.totals["divergence_iterations"] / steps,
+            "mean_density_error": self.totals["density_error"] / steps,
+        }
+
+    def pressure_of(self, state: State) -> np.ndarray:
+        """p_i = rho_i^2 (sum of both solvers' stiffness over the last step) [Pa], (n_active,) in state order."""
+        wp.launch(
+            kd.pressure_by_id,
+            self.n_active,
+            inputs=[state.rho, state.ids, self.kappa_by_id],
+            outputs=[self._pressure],
+            device=self.device,
+        )
+        return self._pressure.numpy()[: self.n_active].copy()
+
+    # --- the step ------------------------------------------------------------------------------------------
+    def step(self, state_in: State, state_out: State, dt: float):
+        """Advances ``state_in`` by ``dt`` [s] into ``state_out`` (cell order; may be ``state_in``)."""
+        dt = float(dt)
+        self._in.dt = dt
+        with self.timer("neighbours"):
+            self.sort(state_in)
+            wp.launch(
+                kd.start_step,
+                self.n_active,
+                inputs=[self.sorted.rec, self.sorted.ids, self.kappa_by_id, self.wall_rho_by_id, WARM_START],
+                outputs=[self.vel, self.kappa_sum, self.wall_rho],
+                device=self.device,
+            )
+        with self.timer("density"):
+            self._launch(kd.FACTOR)
+        self.done.zero_()
+        self.iterations.zero_()
+        if self.divergence:
+            with self.timer("divergence"):
+                self.solve(kd.DIVERGENCE_SOLVER, self.vel, 0.0, DIVERGENCE_MIN_ITERATIONS)
+        with self.timer("forces"):
+            self._in.vel, self._out.vel = self.vel, self.vel_star
+            self._in.density_weight = self.xsph
+            self._launch(self.forces_pass)
+        with self.timer("pressure"):
+            self.solve(kd.DENSITY_SOLVER, self.vel_star, 1.0, DENSITY_MIN_ITERATIONS)
+        with self.timer("integrate"):
+            self.speed2.zero_()
+            wp.launch(
+                kd.finish_step,
+                self.n_active,
+                inputs=[
+                    self.consts,
+                    self.sorted.rec,
+                    self.sorted.ids,
+                    self.vel_star,
+                    self.rho,
+                    self.kappa_sum,
+                    dt,
+                ],
+                outputs=[state_out.x, state_out.v, state_out.rho, state_out.ids, self.kappa_by_id, self.speed2],
+                device=self.device,
+            )
+        it = self.iterations.numpy()
+        err = self.error.numpy()
+        self.last = {
+            "iterations": int(it[0]),
+            "divergence_iterations": int(it[1]),
+            "density_error": float(err[0]),
+            "divergence_error": float(err[1]),
+        }
+        self.totals["steps"] += 1
+        self.totals["iterations"] += int(it[0])
+        self.totals["divergence_iterations"] += int(it[1])
+        self.totals["density_error"] += float(err[0])
+        self.steps_taken += 1
+
+    # --- stages ------------------------------------------------------------------------------------------------
+    def _launch(self, spec):
+        kn.launch(spec, self.cells, self.reach, self.consts, self.sorted.rec, self._in, self._out, self.device)
+
+    def sort(self, state: State):
+        """Neighbours: bins ``state`` by cell and gathers it into the sorted, packed records."""
+        self.cells.build(state.x, state.ids, self.n_fluid)
+        s = self.sorted
+        wp.launch(
+            kn.gather_records,
+            self.n_active,
+            inputs=[self.cells.perm, self.consts, state.x, state.v, state.rho, state.ids],
+            outputs=[s.rec.x_rho, s.rec.v_p, s.ids],
+            device=self.device,
+        )
+
+    def spectral_radius(self, state: State) -> float:
+        """lambda_max(D^-1 A) of the solvers' linear system at ``state``'s positions, by power iteration: A k is the
+        error that a velocity correction by k causes (the velocity pass from rest, then the error pass without
+        the projection), D its diagonal (the factor)."""
+        self.sort(state)
+        wp.launch(
+            kd.start_step,
+            self.n_active,
+            inputs=[self.sorted.rec, self.sorted.ids, self.kappa_by_id, self.wall_rho_by_id, 0.0],
+            outputs=[self.vel, self.kappa_sum, self.wall_rho],
+            device=self.device,
+        )
+        self._in.dt = 1.0  # A scales with dt^2 and D^-1 with 1 / dt^2: any dt
+        self._launch(kd.FACTOR)
+        alpha = self.alpha.numpy()[: self.n_active]
+        moves = (alpha > 0.0).astype(np.float32)
+        rng = np.random.default_rng(0)  # a fixed start: the same estimate on every run of a scene
+        k = rng.standard_normal(self.n).astype(np.float32)
+        k[: self.n_active] *= moves
+        k[self.n_active :] = 0.0
+        unbounded = np.full((2, self.n), 1.0e30, dtype=np.float32)
+        self._in.solver, self._in.density_weight, self._in.done, self._in.omega = 0, 0.0, self._never, 1.0
+        self._out.kappa_sum = self.kappa_sum[0]
+        estimate = 0.0
+        for _ in range(POWER_ITERATIONS):
+            norm = float(np.linalg.norm(k))
+            if norm == 0.0:
+                return 1.0  # nothing can move
+            k /= norm
+            self.kappa.assign(k)
+            self.vel.zero_()
+            self._in.vel, self._out.vel, self._in.kappa, self._in.accumulate = self.vel, self.vel, self.kappa, 0
+            self._launch(kd.CORRECT)
+            self.kappa_sum.assign(unbounded)
+            self._launch(kd.ERROR)
+            k_next = -self.kappa.numpy()
+            k_next[: self.n_active] *= moves
+            k_next[self.n_active :] = 0.0
+            estimate = float(np.dot(k_next, k))
+            k = k_next
+        self.kappa.zero_()
+        self.kappa_sum.zero_()
+        self.vel.zero_()
+        self._in.done = self.done
+        return max(estimate, 1.0)
+
+    def wall_densities(self, state: State):
+        """Each wall particle's density from the wall particles around it, by id (walls keep their shape, so once;
+        bodies moving past each other change it only where they meet)."""
+        self.sort(state)
+        w_in, w_out = kd.WallDensityInputs(), kd.WallDensityOutputs()
+        w_in.ids, w_out.wall_rho_by_id = self.sorted.ids, self.wall_rho_by_id
+        kn.launch(kd.WALL_DENSITY, self.cells, self.reach, self.consts, self.sorted.rec, w_in, w_out, self.device)
+
+    def solve(self, solver: int, vel: wp.array, density_weight: float, min_iterations: int):
+        """One of the two pressure solvers on ``vel`` (in place): the warm start (WARM_START times the last step's
+        stiffness of each particle), then Jacobi sweeps until the device's done flag is set."""
+        tolerance = self.tolerance[solver]
+        kappa_sum = self.kappa_sum[solver]
+        self._in.vel, self._out.vel = vel, vel
+        self._in.solver, self._in.density_weight = solver, density_weight
+        self._out.kappa_sum = kappa_sum
+        # Warm start: applied once, without a done flag and without adding it again.
+        self._in.done = self._never
+        self._in.kappa, self._in.accumulate = kappa_sum, 0
+        self._launch(kd.CORRECT)
+        self._in.kappa, self._in.accumulate, self._in.done = self.kappa, 1, self.done
+        self.error_sum.zero_()
+        sweeps, batch, limit = 0, min_iterations + 1, self.max_iterations + 1
+        while sweeps < limit:
+            for _ in range(min(batch, limit - sweeps)):
+                self._launch(kd.ERROR)
+                wp.launch(
+                    kd.converge,
+                    1,
+                    inputs=[
+                        solver,
+                        self._n_fluid_active,
+                        float(self.model.rho0),
+                        tolerance,
+                        min_iterations,
+                        self.max_iterations,
+                    ],
+                    outputs=[self.error_sum, self.iterations, self.error, self.done],
+                    device=self.device,
+                )
+                self._launch(kd.CORRECT)
+                sweeps += 1
+            self.totals["flag_reads"] += 1
+            if self.done.numpy()[solver]:
+                break
+            batch = 2 if sweeps == min_iterations + 1 else batch * 2
