@@ -196,13 +196,19 @@ def run(scene, args) -> int:
     formats = parse_formats(args.format) if args.format else scene.output.formats
     out_dir = resolve_directory(scene, args.resume or args.out)
     every = _checkpoint_frames(args.checkpoint_every, scene.output.fps) if args.checkpoint_every else None
+    if getattr(sim.scheme, "weakly_compressible", True):
+        stepping = f"c0 = {sim.model.c0:.4g} m/s, first dt = {sim.dt:.3g} s"
+        reason = sim.model.c0_reason
+    else:  # no sound speed: the step follows the fastest particle
+        stepping = f"{scene.solver.scheme}, first dt = {sim.dt:.3g} s"
+        reason = f"dt = cfl dp / max |v|, at most solver.dt_max = {scene.solver.dt_max:g} s"
     if args.check:
         n = sim.n_fluid + sim.n_boundary
         memory = sim.device_bytes
         say(
             f"{scene.name}: valid. {sim.model.dimensions}D, {sim.n_fluid} fluid + {sim.n_boundary} boundary particles, "
             f"dp = {sim.model.dp:g} m, h = {sim.model.h:g} m ({scene.solver.kernel}, support {sim.model.support:g} m), "
-            f"c0 = {sim.model.c0:.4g} m/s, first dt = {sim.dt:.3g} s, about {sim.model.fluid_height:g} m of water; "
+            f"{stepping}, about {sim.model.fluid_height:g} m of water; "
             f"end time {scene.time.end:g} s (about {scene.time.end / sim.dt:.0f} steps), "
             f"{int(scene.time.end * scene.output.fps + 1e-9) + 1} frames as {', '.join(formats) or 'nothing'} to "
             f"{out_dir}; device memory {memory / 2**20:.1f} MiB ({memory / n:.0f} bytes per particle)."
@@ -219,8 +225,8 @@ def run(scene, args) -> int:
     if not args.quiet:
         say(
             f"warp_sph: {scene.name} on {sim.device} ({sim.device.name}): {sim.n_fluid} fluid + {sim.n_boundary} "
-            f"boundary particles, dp = {sim.model.dp:g} m, h = {sim.model.h:g} m, c0 = {sim.model.c0:.3g} m/s, "
-            f"first dt = {sim.dt:.3g} s ({sim.model.c0_reason}); writing {', '.join(formats) or 'nothing'} to "
+            f"boundary particles, dp = {sim.model.dp:g} m, h = {sim.model.h:g} m, {stepping} ({reason}); writing "
+            f"{', '.join(formats) or 'nothing'} to "
             f"{out_dir}",
             flush=True,
         )
