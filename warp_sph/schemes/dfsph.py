@@ -261,15 +261,7 @@ class Dfsph(Scheme):
 
     def sort(self, state: State):
         """Neighbours: bins ``state`` by cell and gathers it into the sorted, packed records."""
-        self.cells.build(state.x, state.ids, self.n_fluid)
-        s = self.sorted
-        wp.launch(
-            kn.gather_records,
-            self.n_active,
-            inputs=[self.cells.perm, self.consts, state.x, state.v, state.rho, state.ids],
-            outputs=[s.rec.x_rho, s.rec.v_p, s.ids],
-            device=self.device,
-        )
+        self.sorted.sort(self.cells, self.consts, state, self.device)
 
     def spectral_radius(self, state: State) -> float:
         """lambda_max(D^-1 A) of the solvers' linear system at ``state``'s positions, by power iteration: A k is the

@@ -50,6 +50,18 @@ class Sorted:
         n = self.rec.x_rho.shape[0]
         return n * (32 + (4 if self.ids is not None else 0))
 
+    def sort(self, cells: CellList, consts, state: State, device):
+        """Bins ``state``'s first ``cells.n_active`` particles by cell and gathers them into these records (the
+        neighbours stage of every scheme)."""
+        cells.build(state.x, state.ids, consts.n_fluid)
+        wp.launch(
+            kn.gather_records,
+            cells.n_active,
+            inputs=[cells.perm, consts, state.x, state.v, state.rho, state.ids],
+            outputs=[self.rec.x_rho, self.rec.v_p, self.ids],
+            device=device,
+        )
+
 
 class Symplectic:
     """Symplectic predictor-corrector (DualSPHysics): two rates passes per step, the second at t + dt/2 on the
@@ -302,15 +314,7 @@ class Wcsph(Scheme):
     # --- stages ----------------------------------------------------------------------------------------
     def sort(self, state: State):
         """Neighbours: bins ``state`` by cell and gathers it into the sorted, packed records."""
-        self.cells.build(state.x, state.ids, self.n_fluid)
-        s = self.sorted
-        wp.launch(
-            kn.gather_records,
-            self.n_active,
-            inputs=[self.cells.perm, self.consts, state.x, state.v, state.rho, state.ids],
-            outputs=[s.rec.x_rho, s.rec.v_p, s.ids],
-            device=self.device,
-        )
+        self.sorted.sort(self.cells, self.consts, state, self.device)
         self.reach.zero_()
 
     def gather_history(self, state_in: State, target: State):
