@@ -28,10 +28,10 @@ SPLISHSPLASH_MS_PER_SIM_S_PER_PARTICLE = 1.3
 
 
 def _front(sim, case):
-    """Surge front position [m] from the column's start: the largest x in 2D, the distance the water moved
-    towards x = 0 in 3D."""
+    """Surge front position [m]: the largest x in 2D (the column stands at x = 0), in 3D the distance the water
+    moved from its block's face towards x = 0."""
     x = sim.fluid()["position"][:, 0]
-    return float(x.max()) if case == "dam_break_2d" else float(1.992 - x.min())
+    return float(x.max()) if case == "dam_break_2d" else float(sim.scene.fluid_blocks[0].min[0] - x.min())
 
 
 def run(case, scheme, device, big_t, resolution_2d, dp_3d):

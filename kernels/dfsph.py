@@ -55,19 +55,21 @@ class DfsphInputs:
     """What the DFSPH passes read besides the records, all in cell order.
 
     Attributes:
-        rho: (n,) summation density [kg/m^3] (rho0 for boundary particles).
-        alpha: (n,) DFSPH factor [m^5/kg] (0 for boundary particles).
+        rho: (n,) summation density [kg/m^3] (a wall particle's: its wall part ``wall_rho`` plus its fluid
+            neighbours').
+        alpha: (n,) DFSPH factor [m^5/kg] (0 for a wall particle no fluid reaches).
         vel: (n,) velocity [m/s] being corrected (boundary particles: their wall's).
         kappa: (n,) stiffness k [m^5/(kg s^2)] the velocity pass applies.
         wall_rho: (n,) a boundary particle's density from the wall particles around it [kg/m^3] (0 for fluid).
-        wall_coupling: the least sum_{j fluid} |m grad W_bj|^2 of a wall particle that takes part in the solvers
-            [kg^2/m^8] (a fraction of a fluid particle's in a full lattice).
+        wall_coupling: the floor of a wall particle's Jacobi diagonal sum_{j fluid} |m grad W_bj|^2 [kg^2/m^8]
+            (a fraction of a fluid particle's in a full lattice).
         done: (2,) int: 1 once a solver has converged this step (its passes then do nothing).
         solver: which solver's ``done`` entry these passes obey (DENSITY_SOLVER or DIVERGENCE_SOLVER).
-        density_weight: c in the error (1: density solver, 0: divergence solver).
+        density_weight: c in the error (1: density solver, 0: divergence solver); the forces pass reads the
+            XSPH coefficient here.
         dt: the step [s].
         accumulate: 1: the velocity pass adds the k it applies to ``DfsphOutputs.kappa_sum`` (0: warm start).
-        omega: the Jacobi relaxation (``warp_sph.schemes.dfsph.Dfsph.relaxation``).
+        omega: the Jacobi relaxation (set by ``warp_sph.schemes.dfsph.Dfsph.prepare`` from lambda_max).
     """
 
     rho: wp.array[float]
@@ -94,7 +96,8 @@ class DfsphOutputs:
         vel: (n,) corrected velocity [m/s] (velocity pass, in place; forces pass, into a second array).
         kappa: (n,) stiffness from the current error (error pass).
         kappa_sum: (n,) stiffness applied so far this step, per solver (velocity pass).
-        error_sum: (1,) sum over fluid particles of the error e_i [kg/m^3] (error pass; zeroed by ``converge``).
+        error_sum: (1,) sum over owned fluid particles of the complementarity residual [kg/m^3] (error pass;
+            zeroed by ``converge``).
     """
 
     rho: wp.array[float]

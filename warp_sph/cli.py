@@ -196,7 +196,7 @@ def run(scene, args) -> int:
     formats = parse_formats(args.format) if args.format else scene.output.formats
     out_dir = resolve_directory(scene, args.resume or args.out)
     every = _checkpoint_frames(args.checkpoint_every, scene.output.fps) if args.checkpoint_every else None
-    if getattr(sim.scheme, "weakly_compressible", True):
+    if sim.scheme.weakly_compressible:
         stepping = f"c0 = {sim.model.c0:.4g} m/s, first dt = {sim.dt:.3g} s"
         reason = sim.model.c0_reason
     else:  # no sound speed: the step follows the fastest particle

@@ -334,8 +334,8 @@ class Simulation:
         """
         bad, first_bad, out, _first_out, speed = self._check_counts()
         self.max_speed = max(self.max_speed, speed)
-        compressible = getattr(self.scheme, "weakly_compressible", True)  # an incompressible scheme has no c0
-        if compressible and speed > 0.1 * self.model.c0 and not self._mach_warned:
+        # An incompressible scheme has no c0 to outrun.
+        if self.scheme.weakly_compressible and speed > 0.1 * self.model.c0 and not self._mach_warned:
             self._mach_warned = True
             self._warn(
                 f"at t = {self.time:.6g} s the fastest fluid particle moves at {speed:.3g} m/s, Mach "

@@ -163,8 +163,9 @@ class Dfsph(Scheme):
         self._n_fluid_active = float(self.n_fluid - (self.n - self.n_active))
 
     def prepare(self, state: State):
-        self.wall_densities(state)
-        self.lambda_max = self.spectral_radius(state)
+        self.sort(state)  # both read the records of state's positions
+        self.wall_densities()
+        self.lambda_max = self.spectral_radius()
         self._in.omega = OMEGA_LIMIT_FRACTION * 2.0 / self.lambda_max
         speed2 = np.max(np.sum(state.v.numpy()[: self.n_active] ** 2, axis=1), initial=0.0)
         self.speed2.fill_(float(speed2))
@@ -263,11 +264,10 @@ class Dfsph(Scheme):
         """Neighbours: bins ``state`` by cell and gathers it into the sorted, packed records."""
         self.sorted.sort(self.cells, self.consts, state, self.device)
 
-    def spectral_radius(self, state: State) -> float:
-        """lambda_max(D^-1 A) of the solvers' linear system at ``state``'s positions, by power iteration: A k is the
-        error that a velocity correction by k causes (the velocity pass from rest, then the error pass without
-        the projection), D its diagonal (the factor)."""
-        self.sort(state)
+    def spectral_radius(self) -> float:
+        """lambda_max(D^-1 A) of the solvers' linear system at the sorted records' positions (after
+        :meth:`wall_densities`), by power iteration: A k is the error that a velocity correction by k causes (the
+        velocity pass from rest, then the error pass without the projection), D its diagonal (the factor)."""
         wp.launch(
             kd.start_step,
             self.n_active,
@@ -290,7 +290,7 @@ class Dfsph(Scheme):
         for _ in range(POWER_ITERATIONS):
             norm = float(np.linalg.norm(k))
             if norm == 0.0:
-                return 1.0  # nothing can move
+                break  # nothing can move
             k /= norm
             self.kappa.assign(k)
             self.vel.zero_()
@@ -309,10 +309,9 @@ class Dfsph(Scheme):
         self._in.done = self.done
         return max(estimate, 1.0)
 
-    def wall_densities(self, state: State):
-        """Each wall particle's density from the wall particles around it, by id (walls keep their shape, so once;
-        bodies moving past each other change it only where they meet)."""
-        self.sort(state)
+    def wall_densities(self):
+        """Each wall particle's density from the wall particles around it, at the sorted records' positions, by id
+        (walls keep their shape, so once; bodies moving past each other change it only where they meet)."""
         w_in, w_out = kd.WallDensityInputs(), kd.WallDensityOutputs()
         w_in.ids, w_out.wall_rho_by_id = self.sorted.ids, self.wall_rho_by_id
         kn.launch(kd.WALL_DENSITY, self.cells, self.reach, self.consts, self.sorted.rec, w_in, w_out, self.device)
