@@ -70,6 +70,12 @@ class DfsphInputs:
         dt: the step [s].
         accumulate: 1: the velocity pass adds the k it applies to ``DfsphOutputs.kappa_sum`` (0: warm start).
         omega: the Jacobi relaxation (set by ``warp_sph.schemes.dfsph.Dfsph.prepare`` from lambda_max).
+        enclosed: 1 where every axis is periodic (no free surface can form): the stiffness is not projected to
+            k >= 0 (pressure is then defined up to a constant, and negative k is a pressure below the mean), and the
+            density error is taken from the mean density ``rho_sum / n_fluid`` instead of rho0 (the sum of
+            rho - rho0 over a periodic box is set by the particles' disorder and no velocity can change it).
+        rho_sum: (1,) sum of the owned fluid particles' densities [kg/m^3] (density pass; read when enclosed).
+        n_fluid: the number of active fluid particles (the mean's divisor).
     """
 
     rho: wp.array[float]
@@ -84,6 +90,9 @@ class DfsphInputs:
     dt: float
     accumulate: int
     omega: float
+    enclosed: int
+    rho_sum: wp.array[float]
+    n_fluid: float
 
 
 @wp.struct
@@ -237,6 +246,8 @@ def _factor_finish(
         a = q.rho / den  # no neighbour that can move: no pressure
     outputs.rho[i] = wp.max(q.rho, 1.0e-6 * consts.rho0)
     outputs.alpha[i] = a
+    if inputs.enclosed != 0 and q.fluid and owns(consts, q.x):
+        wp.atomic_add(inputs.rho_sum, 0, q.rho)
 
 
 FACTOR = NeighbourPass(
@@ -304,17 +315,21 @@ def _error_finish(
 ):
     if q.active:
         rho = inputs.rho[i]
-        e = inputs.density_weight * (rho - consts.rho0) + inputs.dt * q.rhodot
+        rest = consts.rho0
+        if inputs.enclosed != 0:
+            rest = inputs.rho_sum[0] / wp.max(inputs.n_fluid, 1.0)
+        e = inputs.density_weight * (rho - rest) + inputs.dt * q.rhodot
         k = inputs.omega * e * inputs.alpha[i] / (inputs.dt * inputs.dt * rho)
         # Projected Jacobi: a negative error may take back pressure applied earlier (the warm start's included)
         # but never make the total negative, so a free surface is never pulled and an over-pressure relaxes.
         total = outputs.kappa_sum[i]
-        outputs.kappa[i] = wp.max(k, -total)
+        r = wp.max(e, 0.0)  # the residual of the complementarity problem: compression,
+        if total > 0.0 or inputs.enclosed != 0:
+            r = wp.abs(e)  # and expansion where pressure pushes (everywhere in an enclosed flow)
+        if inputs.enclosed == 0:
+            k = wp.max(k, -total)
+        outputs.kappa[i] = k
         if q.fluid and owns(consts, q.x):
-            # The residual of the complementarity problem: compression, and expansion where pressure pushes.
-            r = wp.max(e, 0.0)
-            if total > 0.0:
-                r = wp.abs(e)
             wp.atomic_add(outputs.error_sum, 0, r)
 
 

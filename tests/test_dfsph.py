@@ -165,3 +165,21 @@ def test_time_step_follows_the_fastest_particle():
     v = np.linalg.norm(sim.fluid()["velocity"], axis=1).max()
     assert sim.dt == pytest.approx(min(0.2 * 0.05 / v, 0.05), rel=1e-5)
     assert not sim.scheme.weakly_compressible
+
+
+def test_enclosed_flow_keeps_pressure_below_the_mean(device):
+    """Every axis periodic: the solvers take pressure relative to the mean (no projection to k >= 0, the error
+    from the mean density), so the low pressure at a Taylor-Green vortex's centres holds it together. Re = 100,
+    L/20, h = 2 dp, shifting 1: the kinetic energy against KE(0) exp(-16 pi^2 t / Re) at t = 0.15 s, measured
+    +1.5 %, bound 3 % (projected as in a free-surface flow, the vortex breaks up: -46 %)."""
+    data = yaml.safe_load(scene_file("taylor_green_2d").read_text())
+    data["solver"] = {"scheme": "dfsph", "kernel": "wendland_c2", "smoothing_ratio": 2.0, "shifting": 1.0}
+    data["particle_spacing"] = 1.0 / 20
+    data["output"]["formats"], data["probes"] = [], []
+    sim = Simulation(load_scene(data), device=device)
+    assert sim.scheme.enclosed
+    ke0 = float(np.sum(sim.fluid()["velocity"] ** 2))
+    sim.advance_to(0.15)
+    ke = float(np.sum(sim.fluid()["velocity"] ** 2))
+    expected = ke0 * math.exp(-16.0 * math.pi**2 * sim.time / 100.0)
+    assert abs(ke / expected - 1.0) < 0.03, ke / expected

@@ -72,8 +72,9 @@ def _probe_series(sim, times):
         values.append(probes.sample())
         if (k + 1) % every == 0 or k + 1 == len(times):  # a long case shows how far it is
             wall = time.perf_counter() - start
-            eta = wall * (times[-1] - sim.time) / max(sim.time - times[0], 1e-30)
-            print(f"  t = {sim.time:.3f} of {times[-1]:.3f} s, {sim.steps} steps, {wall:.0f} s wall, ETA {eta:.0f} s")
+            done = sim.time - times[0]  # nothing simulated yet (the first sample at t = 0): no estimate
+            eta = f"{wall * (times[-1] - sim.time) / done:.0f} s" if done > 0.0 else "-"
+            print(f"  t = {sim.time:.3f} of {times[-1]:.3f} s, {sim.steps} steps, {wall:.0f} s wall, ETA {eta}")
     values = np.array(values, dtype=float)
     return np.array(reached), {name: values[:, k] for k, name in enumerate(probes.names)}
 

@@ -21,6 +21,7 @@ import numpy as np
 import warp as wp
 
 from warp_sph.cells import CellList
+from warp_sph.kernels import corrections as kcorr
 from warp_sph.kernels import dfsph as kd
 from warp_sph.kernels import neighbours as kn
 from warp_sph.schemes.base import Scheme
@@ -106,6 +107,16 @@ class Dfsph(Scheme):
         self.xsph = float(cfg.xsph)
         self.viscous_dt = 0.125 * model.half_support**2 / nu if nu > 0.0 else math.inf
         self.forces_pass = kd.forces_pass(nu > 0.0, self.xsph > 0.0)
+        # Particle shifting (the WCSPH scheme's pass, kernels.corrections.SHIFT): it moves a particle by
+        # -A h c0 dt grad C; with no sound speed here, c0 dt is WCSPH's acoustic step's, cfl h, so that the shift
+        # per step is the same (DFSPH's steps are longer: it shifts less per second).
+        self.shifting = float(cfg.shifting) > 0.0
+        if self.shifting:
+            self.consts.w_dp = float(kernel_values(self.consts.kernel, [model.dp], self.device)[0])
+            self.consts.c0 = 1.0
+            self._shift_in = kcorr.ShiftInputs()
+            self._shift_in.dt = wp.full(1, self.cfl * model.half_support, dtype=float, device=self.device)
+            self._shift_out = kcorr.ShiftOutputs()
         d, n, dev = model.dimensions, self.n, self.device
         period = model.period if model.period is not None else np.zeros(3)
         self.cells = CellList(*self.bounds, model.support, n, d, dev, period=period, align=self.align, ids=model.n)
@@ -140,6 +151,12 @@ class Dfsph(Scheme):
         self._in.omega = 1.0
         self.lambda_max = 1.0
         self._in.accumulate = 1
+        # Every axis periodic: no free surface can form (kernels.dfsph: no projection, error from the mean).
+        self.enclosed = bool(np.all(np.asarray(period)[:d] > 0.0))
+        self._in.enclosed = int(self.enclosed)
+        self.rho_sum = wp.zeros(1, dtype=float, device=dev)
+        self._in.rho_sum = self.rho_sum
+        self._in.n_fluid = float(model.n_fluid)
         self._out = kd.DfsphOutputs()
         self._out.rho, self._out.alpha, self._out.kappa = self.rho, self.alpha, self.kappa
         self._out.error_sum = self.error_sum
@@ -161,6 +178,7 @@ class Dfsph(Scheme):
         super().set_active(n_active)
         self.cells.n_active = self.n_active
         self._n_fluid_active = float(self.n_fluid - (self.n - self.n_active))
+        self._in.n_fluid = self._n_fluid_active
 
     def prepare(self, state: State):
         self.sort(state)  # both read the records of state's positions
@@ -213,6 +231,7 @@ class Dfsph(Scheme):
                 device=self.device,
             )
         with self.timer("density"):
+            self.rho_sum.zero_()
             self._launch(kd.FACTOR)
         self.done.zero_()
         self.iterations.zero_()
@@ -242,6 +261,19 @@ class Dfsph(Scheme):
                 outputs=[state_out.x, state_out.v, state_out.rho, state_out.ids, self.kappa_by_id, self.speed2],
                 device=self.device,
             )
+        if self.shifting:
+            with self.timer("shift"):
+                self._shift_out.x, self._shift_out.v = state_out.x, state_out.v
+                kn.launch(
+                    kcorr.SHIFT,
+                    self.cells,
+                    self.reach,
+                    self.consts,
+                    self.sorted.rec,
+                    self._shift_in,
+                    self._shift_out,
+                    self.device,
+                )
         it = self.iterations.numpy()
         err = self.error.numpy()
         self.last = {
