@@ -29,6 +29,19 @@ included) but never pulls, so a free surface is never pulled back; the convergen
 the complementarity residual over fluid particles (compression, and expansion where pressure still pushes).
 The pressure that did the work over the step is p_i = rho_i^2 sum(k_i) over both solvers.
 
+Guards, each measured on the 3D dam break (SPHERIC Test 2, dp = 0.04 m), which without them stopped at 0.35-0.7 s:
+    - every Jacobi diagonal has a floor (``wall_coupling`` for walls, ``fluid_coupling`` for fluid), so that a
+      particle with one or two neighbours (spray) takes a step like a full lattice's: a lone droplet was thrown
+      at 130 m/s, and the short step that followed threw the rest;
+    - the divergence solver leaves alone particles below ``divergence_floor`` (free surface, spray; as
+      SPlisHSPlasH skips particles short of neighbours): they may converge or part freely;
+    - a step corrects at most ``error_cap`` of density excess (the correction's speed is the excess times
+      dp / dt);
+    - no penetration (``CONTACT``): a fluid particle may close on a wall particle to ``contact`` at most in a
+      step. The density constraint alone cannot stop a particle whose neighbourhood stays below rho0 (a droplet
+      on a wall: its own, its few neighbours' and the wall's half-space sum to less), so a splash sank into the
+      wall layers and left the domain.
+
 Non-pressure forces: gravity and body force, and the laminar viscosity
     a_visc,i = 2 (d + 2) nu sum_j m / rho_j (v_ij . r_ij) / (r^2 + 0.01 h^2) grad W_ij     (Monaghan 2005 form)
 explicit, with the viscous time-step bound 0.125 h^2 / nu; optionally XSPH smoothing
@@ -63,6 +76,7 @@ class DfsphInputs:
         wall_rho: (n,) a boundary particle's density from the wall particles around it [kg/m^3] (0 for fluid).
         wall_coupling: the floor of a wall particle's Jacobi diagonal sum_{j fluid} |m grad W_bj|^2 [kg^2/m^8]
             (a fraction of a fluid particle's in a full lattice).
+        fluid_coupling: the floor of a fluid particle's Jacobi diagonal [kg^2/m^8] (a smaller fraction).
         done: (2,) int: 1 once a solver has converged this step (its passes then do nothing).
         solver: which solver's ``done`` entry these passes obey (DENSITY_SOLVER or DIVERGENCE_SOLVER).
         density_weight: c in the error (1: density solver, 0: divergence solver); the forces pass reads the
@@ -76,6 +90,11 @@ class DfsphInputs:
             rho - rho0 over a periodic box is set by the particles' disorder and no velocity can change it).
         rho_sum: (1,) sum of the owned fluid particles' densities [kg/m^3] (density pass; read when enclosed).
         n_fluid: the number of active fluid particles (the mean's divisor).
+        contact: the distance [m] below which a fluid particle may not approach a wall particle (``CONTACT``).
+        divergence_floor: the divergence solver leaves alone particles whose density is below this [kg/m^3].
+        error_cap: the most density excess rho - rest [kg/m^3] one step corrects (the rest waits for the next):
+            the correction's velocity is the excess over rho0 times dp / dt, so a particle squeezed deep into a
+            corner would otherwise be thrown, and the shorter step that follows would throw every other one.
     """
 
     rho: wp.array[float]
@@ -84,6 +103,7 @@ class DfsphInputs:
     kappa: wp.array[float]
     wall_rho: wp.array[float]
     wall_coupling: float
+    fluid_coupling: float
     done: wp.array[int]
     solver: int
     density_weight: float
@@ -93,6 +113,9 @@ class DfsphInputs:
     enclosed: int
     rho_sum: wp.array[float]
     n_fluid: float
+    contact: float
+    error_cap: float
+    divergence_floor: float
 
 
 @wp.struct
@@ -237,10 +260,15 @@ def _factor_finish(
     den = q.grad2  # a wall particle does not move: only its fluid neighbours' corrections change its error
     if q.fluid:
         den += wp.dot(q.grad, q.grad)
-    elif den > 0.0:
-        # A wall particle barely reached by fluid has a small diagonal and would take a large Jacobi step; at
-        # least wall_coupling keeps its step within the fluid's. One no fluid reaches gets no pressure.
-        den = wp.max(den, inputs.wall_coupling)
+    if den > 0.0:
+        # A particle with few neighbours (a wall particle barely reached by fluid, a droplet meeting another) has
+        # a small diagonal and would take a huge Jacobi step (measured: a lone 3D droplet thrown at 130 m/s by
+        # the divergence solver); at least wall_coupling keeps its step within twice a full lattice's. One
+        # that no movable neighbour reaches gets no pressure.
+        if q.fluid:
+            den = wp.max(den, inputs.fluid_coupling)
+        else:
+            den = wp.max(den, inputs.wall_coupling)
     a = float(0.0)
     if den > 0.0:
         a = q.rho / den  # no neighbour that can move: no pressure
@@ -318,7 +346,10 @@ def _error_finish(
         rest = consts.rho0
         if inputs.enclosed != 0:
             rest = inputs.rho_sum[0] / wp.max(inputs.n_fluid, 1.0)
-        e = inputs.density_weight * (rho - rest) + inputs.dt * q.rhodot
+        rhodot = q.rhodot
+        if inputs.density_weight == 0.0 and rho < inputs.divergence_floor:
+            rhodot = 0.0  # a particle short of neighbours (free surface, spray) may converge or diverge freely
+        e = inputs.density_weight * wp.min(rho - rest, inputs.error_cap) + inputs.dt * rhodot
         k = inputs.omega * e * inputs.alpha[i] / (inputs.dt * inputs.dt * rho)
         # Projected Jacobi: a negative error may take back pressure applied earlier (the warm start's included)
         # but never make the total negative, so a free surface is never pulled and an over-pressure relaxes.
@@ -395,6 +426,70 @@ CORRECT = NeighbourPass(
     _correct_begin,
     _correct_pair,
     _correct_finish,
+    boundary_sees_fluid_only=True,
+)
+
+
+# --- no penetration ---------------------------------------------------------------------------------------
+
+
+@wp.struct
+class ContactParticle:
+    x: wp.vec3
+    active: bool
+    v: wp.vec3
+
+
+@wp.func
+def _contact_begin(i: int, consts: SphConstants, rec: Records, inputs: DfsphInputs):
+    q = ContactParticle()
+    q.x = xyz(rec.x_rho[i])
+    q.active = rec.x_rho[i][3] > 0.0
+    q.v = inputs.vel[i]
+    return q
+
+
+@wp.func
+def _contact_pair(
+    q: ContactParticle,
+    j: int,
+    aj: wp.vec4,
+    rij: wp.vec3,
+    r2: float,
+    consts: SphConstants,
+    rec: Records,
+    inputs: DfsphInputs,
+    outputs: DfsphOutputs,
+):
+    out = q
+    r_min = inputs.contact
+    if aj[3] < 0.0 and r2 < r_min * r_min and r2 > 0.0:
+        r = wp.sqrt(r2)
+        n = rij / r
+        # The step may close the gap to r_min at most; one already closer may not approach further (the pressure
+        # solve pushes it out: a push out within one step would throw it at up to r_min / dt).
+        need = wp.min(r_min - r, 0.0) / inputs.dt
+        approach = wp.dot(out.v - inputs.vel[j], n)
+        if approach < need:
+            out.v += (need - approach) * n
+    return out
+
+
+@wp.func
+def _contact_finish(
+    i: int, q: ContactParticle, consts: SphConstants, rec: Records, inputs: DfsphInputs, outputs: DfsphOutputs
+):
+    if q.active:
+        outputs.vel[i] = q.v
+
+
+CONTACT = NeighbourPass(
+    "dfsph_contact",
+    DfsphInputs,
+    DfsphOutputs,
+    _contact_begin,
+    _contact_pair,
+    _contact_finish,
     boundary_sees_fluid_only=True,
 )
 

@@ -57,6 +57,7 @@ def test_solver_system_is_symmetric_and_its_radius_estimated(device):
     rho = s.rho.numpy()[:n]
     columns = []
     s._in.solver, s._in.density_weight, s._in.done, s._in.omega, s._in.dt = 0, 0.0, s._never, 1.0, 1.0
+    s._in.divergence_floor = 0.0  # every unknown's row (the divergence solver leaves out particles short of neighbours)
     s._in.vel, s._out.vel, s._in.kappa, s._in.accumulate = s.vel, s.vel, s.kappa, 0
     s._out.kappa_sum = s.kappa_sum[0]
     for j in unknowns:
@@ -90,7 +91,8 @@ def _run_validate(case, resolution, device, tmp_path):
 def test_still_tank_ci(device, tmp_path):
     """``validate hydrostatic_2d --scheme dfsph`` at H/20 (dp = 0.02 m, h = 2 dp; 433 steps to 2 s, 25 density
     iterations per step). p = rho0 g (H - y) at y = H/4, H/2, 3H/4 (mean over 1.5-2 s, relative to rho0 g H):
-    measured 2.2 %, 0.9 %, 0.4 % (the issue's target is 2 %); bound 3 %. Max speed at 2 s: measured
+    measured 1.5 %, 0.4 %, 0.05 % (the issue's target is 2 %; it moves by about 1 % with any change to the solve,
+    2.2 % before the contact pass and the fluid diagonal's floor); bound 3 %. Max speed at 2 s: measured
     0.038 sqrt(g H), bound 0.08. Kinetic energy per unit volume at 2 s: measured
     1.3e-4 rho0 g H, bound 3e-4 (WCSPH's 1e-5 target is missed: each step leaves the velocity noise of a Jacobi
     solve stopped at 0.05 % mean compression). No particle in a wall; every step's solve converged."""
@@ -183,3 +185,46 @@ def test_enclosed_flow_keeps_pressure_below_the_mean(device):
     ke = float(np.sum(sim.fluid()["velocity"] ** 2))
     expected = ke0 * math.exp(-16.0 * math.pi**2 * sim.time / 100.0)
     assert abs(ke / expected - 1.0) < 0.03, ke / expected
+
+
+def test_droplet_stops_at_the_wall(device):
+    """A droplet of 2 x 2 particles falling at 3 m/s onto the tank's floor (dp = 0.02 m, h = 2 dp): its density
+    stays below rho0 (self, three neighbours and the wall's half-space), so the density solver never pushes;
+    the contact pass lets no fluid particle close within 0.75 dp (1.06 sqrt(2) dp / 2) of a wall particle. Measured: lowest particle
+    0.25 dp above the floor face (the nearest wall particle at 0.75 dp), none escaped; bound: at or above the
+    face (without the contact pass the droplet sinks through the wall layers and leaves the domain)."""
+    scene = _tank(0.02)
+    scene.fluid_blocks[0].min, scene.fluid_blocks[0].max = [0.18, 0.3], [0.22, 0.34]
+    scene.fluid_blocks[0].velocity = [0.0, -3.0]
+    sim = Simulation(scene, device=device)
+    sim.advance_to(0.15)
+    y = sim.fluid()["position"][:, 1]
+    print(f"lowest {y.min() / 0.02:.3f} dp, escaped {len(sim.escaped)}")
+    assert not sim.escaped and y.min() >= 0.0
+
+
+def test_spray_is_left_alone(device):
+    """Two lone particles meeting head on at 2 m/s each, no gravity (dp = 0.02 m, h = 2 dp). Each has one
+    neighbour: a Jacobi diagonal far below a full lattice's, which let the divergence solver throw a 3D droplet
+    at 130 m/s. The factor's diagonal is floored (rho / alpha = fluid_coupling, checked to 1e-5), and the
+    divergence solver leaves alone particles below 0.9 rho0, so they keep their speed: measured 2.000 m/s
+    after 0.05 s, bound 1.98 (with the solver acting on them: 0.17 m/s)."""
+    scene = _tank(0.02)
+    scene.gravity = [0.0, 0.0]
+    scene.fluid_blocks[0].min, scene.fluid_blocks[0].max = [0.1, 0.4], [0.12, 0.42]
+    scene.fluid_blocks[0].velocity = [2.0, 0.0]
+    scene.fluid_blocks.append(type(scene.fluid_blocks[0])(**vars(scene.fluid_blocks[0])))
+    scene.fluid_blocks[1].min, scene.fluid_blocks[1].max = [0.16, 0.4], [0.18, 0.42]
+    scene.fluid_blocks[1].velocity = [-2.0, 0.0]
+    sim = Simulation(scene, device=device)
+    s = sim.scheme
+    assert sim.n_fluid == 2
+    fluid = s.sorted.rec.x_rho.numpy()[: s.n_active, 3] > 0.0
+    diagonal = s.rho.numpy()[: s.n_active][fluid] / s.alpha.numpy()[: s.n_active][fluid]
+    assert np.allclose(diagonal, s._in.fluid_coupling, rtol=1.0e-5), (diagonal, s._in.fluid_coupling)
+    slowest = math.inf
+    while sim.time < 0.05:
+        sim.step()
+        slowest = min(slowest, float(np.min(np.linalg.norm(sim.fluid()["velocity"], axis=1))))
+    print(f"slowest {slowest:.3f} m/s")
+    assert slowest > 1.98

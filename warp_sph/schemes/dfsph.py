@@ -1,7 +1,8 @@
 """Divergence-free SPH (``solver.scheme: dfsph``; Bender & Koschier 2015, 2017): one step is the pipeline
 
     neighbours (sort by cell, pack records) -> density and factor
-    -> divergence solver (warm-started) -> non-pressure forces -> density solver (warm-started) -> advect
+    -> divergence solver (warm-started) -> non-pressure forces -> density solver (warm-started)
+    -> no penetration (contact) -> advect [-> particle shifting]
 
 with one neighbour search per step, in SPlisHSPlasH's order: the divergence solver makes the velocity of the
 step's start divergence-free at the step's positions, the density solver makes the predicted density of the
@@ -36,6 +37,10 @@ DIVERGENCE_MIN_ITERATIONS = 1
 # A wall particle's Jacobi diagonal is at least this fraction of a fluid particle's in a full lattice
 # (kernels.dfsph: a wall particle barely reached by fluid would otherwise take a huge step).
 WALL_COUPLING = 0.5
+# The same floor for a fluid particle's diagonal, smaller (a particle at a free surface keeps its own): without
+# it a 3D droplet meeting another was thrown at 130 m/s. On the still tank (H/20) the deepest probe read 2.4 %
+# with 0.5, 1.5 % with 0.1 (the probes' noise is about 1 %).
+FLUID_COUPLING = 0.1
 # Jacobi sweeps k -> k + omega D^-1 (e - A k) converge for omega < 2 / lambda_max(D^-1 A). lambda_max grows with the
 # kernel's reach (power iteration on the still tank's lattice, Wendland C2, 2D: 2.6 at h = 1.3 dp, 5.6 at
 # h = 2 dp, walls included or not), so the unrelaxed sweep diverges at both; it is estimated for each scene at
@@ -47,6 +52,16 @@ OMEGA_LIMIT_FRACTION = 0.5
 # h = 2 dp, 2 s): 1.0 (the full warm start) loses a particle through the floor at 1.37 s; 0.5 leaves an rms
 # speed of 0.032 m/s in 28 density iterations per step; 0 the same speed in 48.
 WARM_START = 0.5
+# No penetration: the closest a fluid particle may come to a wall particle in a step, as a multiple of
+# sqrt(d) dp / 2, the distance from the wall's lattice at which the deepest hollow between its particles (the
+# centre of a square of them in 3D) meets the wall's face. At rest the first layer sits at 1 dp from the wall's.
+# In 2D (0.75 dp): a still tank's deepest probe read 1.5 % (9.8 % at 0.9 dp, where the contact carried part of
+# the weight); in 3D (0.92 dp) SPHERIC Test 2 lost no particle (at 0.75 dp a splash sank through the hollows).
+CONTACT_FACTOR = 1.06
+# The most density excess one step corrects, as a fraction of rho0 (kernels.dfsph).
+ERROR_CAP = 0.01
+# The divergence solver leaves alone particles below this fraction of rho0 (kernels.dfsph).
+DIVERGENCE_FLOOR = 0.9
 
 
 def _lattice_radii(model, kernel) -> np.ndarray:
@@ -147,7 +162,9 @@ class Dfsph(Scheme):
         self._in.rho, self._in.alpha, self._in.kappa = self.rho, self.alpha, self.kappa
         self._in.done = self.done
         self._in.wall_rho = self.wall_rho
-        self._in.wall_coupling = WALL_COUPLING * lattice_coupling(model, self.consts, dev)
+        coupling = lattice_coupling(model, self.consts, dev)
+        self._in.wall_coupling = WALL_COUPLING * coupling
+        self._in.fluid_coupling = FLUID_COUPLING * coupling
         self._in.omega = 1.0
         self.lambda_max = 1.0
         self._in.accumulate = 1
@@ -157,6 +174,9 @@ class Dfsph(Scheme):
         self.rho_sum = wp.zeros(1, dtype=float, device=dev)
         self._in.rho_sum = self.rho_sum
         self._in.n_fluid = float(model.n_fluid)
+        self._in.contact = CONTACT_FACTOR * 0.5 * math.sqrt(model.dimensions) * model.dp
+        self._in.error_cap = ERROR_CAP * model.rho0
+        self._in.divergence_floor = DIVERGENCE_FLOOR * model.rho0
         self._out = kd.DfsphOutputs()
         self._out.rho, self._out.alpha, self._out.kappa = self.rho, self.alpha, self.kappa
         self._out.error_sum = self.error_sum
@@ -244,6 +264,9 @@ class Dfsph(Scheme):
             self._launch(self.forces_pass)
         with self.timer("pressure"):
             self.solve(kd.DENSITY_SOLVER, self.vel_star, 1.0, DENSITY_MIN_ITERATIONS)
+        with self.timer("contact"):
+            self._in.vel, self._out.vel = self.vel_star, self.vel_star
+            self._launch(kd.CONTACT)
         with self.timer("integrate"):
             self.speed2.zero_()
             wp.launch(
@@ -317,6 +340,7 @@ class Dfsph(Scheme):
         k[self.n_active :] = 0.0
         unbounded = np.full((2, self.n), 1.0e30, dtype=np.float32)
         self._in.solver, self._in.density_weight, self._in.done, self._in.omega = 0, 0.0, self._never, 1.0
+        self._in.divergence_floor = 0.0  # the density solver's operator: every row
         self._out.kappa_sum = self.kappa_sum[0]
         estimate = 0.0
         for _ in range(POWER_ITERATIONS):
@@ -339,6 +363,7 @@ class Dfsph(Scheme):
         self.kappa_sum.zero_()
         self.vel.zero_()
         self._in.done = self.done
+        self._in.divergence_floor = DIVERGENCE_FLOOR * self.model.rho0
         return max(estimate, 1.0)
 
     def wall_densities(self):
