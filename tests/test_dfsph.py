@@ -190,9 +190,9 @@ def test_enclosed_flow_keeps_pressure_below_the_mean(device):
 def test_droplet_stops_at_the_wall(device):
     """A droplet of 2 x 2 particles falling at 3 m/s onto the tank's floor (dp = 0.02 m, h = 2 dp): its density
     stays below rho0 (self, three neighbours and the wall's half-space), so the density solver never pushes;
-    the contact pass lets no fluid particle close within 0.75 dp (1.06 sqrt(2) dp / 2) of a wall particle. Measured: lowest particle
-    0.25 dp above the floor face (the nearest wall particle at 0.75 dp), none escaped; bound: at or above the
-    face (without the contact pass the droplet sinks through the wall layers and leaves the domain)."""
+    the contact pass lets no fluid particle close within 0.75 dp (1.06 sqrt(2) dp / 2) of a wall particle.
+    Measured: lowest particle 0.24 dp above the floor face, none escaped; bound: at or above the face (without
+    the contact pass the droplet sinks through the wall layers and leaves the domain)."""
     scene = _tank(0.02)
     scene.fluid_blocks[0].min, scene.fluid_blocks[0].max = [0.18, 0.3], [0.22, 0.34]
     scene.fluid_blocks[0].velocity = [0.0, -3.0]
