@@ -142,8 +142,9 @@ def test_dam_break_front_matches_wcsph_ci(device):
 def test_dam_break_front_against_koshizuka_oka(device):
     """Dam break at a/40 (the shipped spacing), h = 1.3 dp: the DFSPH front against Koshizuka & Oka's (1996) MPS
     computation (an incompressible solver's converged front; ``warp_sph/data``), and against WCSPH at the same
-    spacing, at T = 0.93, 1.85, 2.78. Measured against K&O -1.9 %, -2.6 %, -1.8 %, against WCSPH +0.2 %, -0.8 %,
-    -0.2 %; bound 3 % each (the issue's targets)."""
+    spacing, at T = 0.93, 1.85, 2.78. Measured against K&O -1.6 %, -2.2 %, -1.2 %, against WCSPH +0.6 %, -0.4 %,
+    +0.3 % (with the contact pass and the diagonal's floor; before them -1.9, -2.6, -1.8 and +0.2, -0.8, -0.2 %);
+    bound 3 % each (the issue's targets)."""
     times = T_FRONT / math.sqrt(2 * G / A)
     ko = load_csv("koshizuka_oka_1996_mps_front.csv")
     ref = np.interp(T_FRONT, ko[:, 0], ko[:, 1])
