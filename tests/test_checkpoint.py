@@ -35,9 +35,15 @@ def _frames(out):
     ]
 
 
-@pytest.mark.parametrize("integrator", ["symplectic", "verlet"])
-def test_resumed_run_equals_uninterrupted_run_bit_for_bit(tmp_path, integrator):
-    scene = _scene(tmp_path, solver=dict(TINY["solver"], integrator=integrator))
+@pytest.mark.parametrize(
+    "solver",
+    [{"integrator": "symplectic"}, {"integrator": "verlet"}, {"scheme": "dfsph"}],
+    ids=["symplectic", "verlet", "dfsph"],
+)
+def test_resumed_run_equals_uninterrupted_run_bit_for_bit(tmp_path, solver):
+    """A run stopped at a checkpoint and resumed writes the frames of the uninterrupted run, byte for byte
+    (DFSPH's warm start, the last step's stiffness, travels in the checkpoint)."""
+    scene = _scene(tmp_path, solver=dict(TINY["solver"], **solver))
     full, part = tmp_path / "full", tmp_path / "part"
     assert _cli(scene, "--out", full).returncode == 0
     r = _cli(scene, "--out", part, "--end-time", 0.04, "--checkpoint-every", "1f")

@@ -161,6 +161,7 @@ class Simulation:
         previous = (arrays["v_prev"], arrays["rho_prev"]) if "v_prev" in arrays else None
         self.state.upload(arrays["x"], arrays["v"], arrays["rho"], arrays["ids"], previous)
         self.scheme.set_active(n_active)
+        self.scheme.restore_solver_state(arrays)
 
     def _attach_motion(self):
         """Lets the scheme see the walls' own accelerations (Adami walls), if it can."""
@@ -177,7 +178,8 @@ class Simulation:
     def checkpoint_arrays(self) -> tuple:
         """``(arrays, n_active)``: every particle's state arrays as host copies, as a checkpoint stores them
         (particles ``[0, n_active)`` take part, escaped ones follow)."""
-        return {name: arr.numpy().copy() for name, arr in self.state.arrays().items()}, int(self.scheme.n_active)
+        arrays = {name: arr.numpy().copy() for name, arr in self.state.arrays().items()}
+        return {**arrays, **self.scheme.solver_state()}, int(self.scheme.n_active)
 
     def wall_forces(self) -> tuple:
         """``(force, x)``: the force [N] (per metre in 2D) the fluid exerts on each boundary particle and its

@@ -134,6 +134,17 @@ class Scheme(abc.ABC):
         id - n_fluid (force probes). Optional: a scheme without it cannot run force probes."""
         raise NotImplementedError(f"{type(self).__name__} does not compute wall forces (force probes)")
 
+    def solver_state(self) -> dict:
+        """Host copies of what the scheme carries from step to step besides the state (a checkpoint stores them
+        and :meth:`restore_solver_state` puts them back, so a resumed run is the uninterrupted one); names must
+        not clash with the state's arrays. None here."""
+        return {}
+
+    def restore_solver_state(self, arrays: dict) -> None:
+        """Takes back what :meth:`solver_state` returned, from a checkpoint's ``arrays`` (absent keys: a
+        checkpoint written without them, the scheme starts afresh)."""
+        del arrays  # a scheme without solver state has nothing to take back
+
     def stats(self) -> dict:
         """Scheme-specific numbers for the progress line and run.json (e.g. iterations per step)."""
         return {}

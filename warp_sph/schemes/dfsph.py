@@ -225,6 +225,15 @@ class Dfsph(Scheme):
             "mean_density_error": self.totals["density_error"] / steps,
         }
 
+    def solver_state(self) -> dict:
+        """The last step's stiffness sums by id (both solvers' warm start) and the fastest speed (the next dt)."""
+        return {"dfsph_kappa": self.kappa_by_id.numpy().copy(), "dfsph_speed2": self.speed2.numpy().copy()}
+
+    def restore_solver_state(self, arrays: dict) -> None:
+        if "dfsph_kappa" in arrays:
+            self.kappa_by_id.assign(arrays["dfsph_kappa"])
+            self.speed2.assign(arrays["dfsph_speed2"])
+
     def pressure_of(self, state: State) -> np.ndarray:
         """p_i = rho_i^2 (sum of both solvers' stiffness over the last step) [Pa], (n_active,) in state order."""
         wp.launch(
