@@ -130,6 +130,8 @@ class DfsphOutputs:
         kappa_sum: (n,) stiffness applied so far this step, per solver (velocity pass).
         error_sum: (1,) sum over owned fluid particles of the complementarity residual [kg/m^3] (error pass;
             zeroed by ``converge``).
+        force: (n,) the pressure force the fluid exerts on each wall particle [N; N/m in 2D] (``WALL_FORCE``,
+            a diagnostic for force probes).
     """
 
     rho: wp.array[float]
@@ -138,6 +140,7 @@ class DfsphOutputs:
     kappa: wp.array[float]
     kappa_sum: wp.array[float]
     error_sum: wp.array[float]
+    force: wp.array[wp.vec3]
 
 
 # --- the walls' own density: sum over wall particles of m W ----------------------------------------------------
@@ -490,6 +493,66 @@ CONTACT = NeighbourPass(
     _contact_begin,
     _contact_pair,
     _contact_finish,
+    boundary_sees_fluid_only=True,
+)
+
+
+# --- the fluid's force on the walls (force probes) -------------------------------------------------------
+
+
+@wp.struct
+class WallForceParticle:
+    x: wp.vec3
+    active: bool
+    k: float
+    f: wp.vec3
+
+
+@wp.func
+def _wall_force_begin(i: int, consts: SphConstants, rec: Records, inputs: DfsphInputs):
+    q = WallForceParticle()
+    q.x = xyz(rec.x_rho[i])
+    q.active = rec.x_rho[i][3] < 0.0
+    q.k = inputs.kappa[i]
+    q.f = wp.vec3(0.0)
+    return q
+
+
+@wp.func
+def _wall_force_pair(
+    q: WallForceParticle,
+    j: int,
+    aj: wp.vec4,
+    rij: wp.vec3,
+    r2: float,
+    consts: SphConstants,
+    rec: Records,
+    inputs: DfsphInputs,
+    outputs: DfsphOutputs,
+):
+    out = q
+    if aj[3] > 0.0:
+        # Minus the force of the velocity correction on fluid j: m dv_j / dt = -m^2 (k_j + k_b) grad_j W_jb.
+        g = kernel_grad(consts.kernel, rij, wp.sqrt(r2))
+        out.f -= (consts.mass * consts.mass * (q.k + inputs.kappa[j])) * g
+    return out
+
+
+@wp.func
+def _wall_force_finish(
+    i: int, q: WallForceParticle, consts: SphConstants, rec: Records, inputs: DfsphInputs, outputs: DfsphOutputs
+):
+    if q.active:
+        outputs.force[i] = q.f
+
+
+WALL_FORCE = NeighbourPass(
+    "dfsph_wall_force",
+    DfsphInputs,
+    DfsphOutputs,
+    _wall_force_begin,
+    _wall_force_pair,
+    _wall_force_finish,
     boundary_sees_fluid_only=True,
 )
 

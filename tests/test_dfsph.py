@@ -229,3 +229,24 @@ def test_spray_is_left_alone(device):
         slowest = min(slowest, float(np.min(np.linalg.norm(sim.fluid()["velocity"], axis=1))))
     print(f"slowest {slowest:.3f} m/s")
     assert slowest > 1.98
+
+
+def test_walls_carry_the_still_waters_weight(device):
+    """Force probes read DFSPH's wall forces: on a still tank (H/20, h = 2 dp) the impulse of the vertical
+    pressure force the fluid exerts on all wall particles over 1-2 s (every step's force times its dt), against
+    the water's weight per metre rho0 g H W = 1569.6 N/m times 1 s (the fluid's momentum barely changes, so the
+    walls carry all of it): measured -0.13 %, bound 0.5 %; the horizontal impulse, 0 by symmetry: measured 1e-5
+    of the weight, bound 1e-3. (A single step's force is noisy: the density solver corrects the step's density
+    error in that step, so a short step carries a large force.)"""
+    sim = Simulation(_tank(0.02), device=device)
+    weight = 1000.0 * 9.81 * 0.4 * 0.4
+    sim.advance_to(1.0)
+    impulse, start = np.zeros(3), sim.time
+    while sim.time < 2.0:
+        dt = sim.step()
+        force, _x = sim.wall_forces()
+        impulse += force.sum(axis=0) * dt
+    mean = impulse / (sim.time - start) / weight
+    print(f"vertical {-mean[1] - 1.0:+.4f}, horizontal {mean[0]:+.2e}")
+    assert abs(-mean[1] - 1.0) < 0.005
+    assert abs(mean[0]) < 1.0e-3

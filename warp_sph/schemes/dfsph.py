@@ -180,6 +180,7 @@ class Dfsph(Scheme):
         self._out = kd.DfsphOutputs()
         self._out.rho, self._out.alpha, self._out.kappa = self.rho, self.alpha, self.kappa
         self._out.error_sum = self.error_sum
+        self._out.force = wp.zeros(1, dtype=wp.vec3, device=dev)  # the force probes' array, on their first use
         self.last = {"iterations": 0, "divergence_iterations": 0, "density_error": 0.0, "divergence_error": 0.0}
         self.totals = {"steps": 0, "iterations": 0, "divergence_iterations": 0, "flag_reads": 0, "density_error": 0.0}
         self._n_fluid_active = float(model.n_fluid)
@@ -224,6 +225,34 @@ class Dfsph(Scheme):
             "mean_divergence_iterations": self.totals["divergence_iterations"] / steps,
             "mean_density_error": self.totals["density_error"] / steps,
         }
+
+    def boundary_forces(self, state: State) -> np.ndarray:
+        """The pressure force [N] (per metre in 2D) the fluid exerts on each boundary particle, (n_boundary, 3)
+        by id - n_fluid: the reaction to the velocity correction's fluid-wall pair terms, with the stiffness of
+        the last step's two solves (p = rho^2 sum k), on ``state`` (a diagnostic for force probes; the next step
+        sorts again and rebuilds what this overwrites)."""
+        if len(self._out.force) != self.n:
+            self._out.force = wp.zeros(self.n, dtype=wp.vec3, device=self.device)
+        self.sort(state)
+        wp.launch(
+            kd.start_step,
+            self.n_active,
+            inputs=[self.sorted.rec, self.sorted.ids, self.kappa_by_id, self.wall_rho_by_id, 1.0],
+            outputs=[self.vel, self.kappa_sum, self.wall_rho],
+            device=self.device,
+        )
+        total = self.kappa_sum.numpy().sum(axis=0)
+        self.kappa.assign(total.astype(np.float32))
+        self._in.kappa = self.kappa
+        self._out.force.zero_()
+        self._launch(kd.WALL_FORCE)
+        ids = self.sorted.ids.numpy()[: self.n_active]
+        force = self._out.force.numpy()[: self.n_active]
+        out = np.zeros((self.model.n - self.n_fluid, 3))
+        wall = ids >= self.n_fluid
+        out[ids[wall] - self.n_fluid] = force[wall]
+        self.kappa.zero_()
+        return out
 
     def solver_state(self) -> dict:
         """The last step's stiffness sums by id (both solvers' warm start) and the fastest speed (the next dt)."""
