@@ -234,13 +234,7 @@ class Dfsph(Scheme):
         if len(self._out.force) != self.n:
             self._out.force = wp.zeros(self.n, dtype=wp.vec3, device=self.device)
         self.sort(state)
-        wp.launch(
-            kd.start_step,
-            self.n_active,
-            inputs=[self.sorted.rec, self.sorted.ids, self.kappa_by_id, self.wall_rho_by_id, 1.0],
-            outputs=[self.vel, self.kappa_sum, self.wall_rho],
-            device=self.device,
-        )
+        self._gather(1.0)
         total = self.kappa_sum.numpy().sum(axis=0)
         self.kappa.assign(total.astype(np.float32))
         self._in.kappa = self.kappa
@@ -281,13 +275,7 @@ class Dfsph(Scheme):
         self._in.dt = dt
         with self.timer("neighbours"):
             self.sort(state_in)
-            wp.launch(
-                kd.start_step,
-                self.n_active,
-                inputs=[self.sorted.rec, self.sorted.ids, self.kappa_by_id, self.wall_rho_by_id, WARM_START],
-                outputs=[self.vel, self.kappa_sum, self.wall_rho],
-                device=self.device,
-            )
+            self._gather(WARM_START)
         with self.timer("density"):
             self.rho_sum.zero_()
             self._launch(kd.FACTOR)
@@ -353,6 +341,17 @@ class Dfsph(Scheme):
     def _launch(self, spec):
         kn.launch(spec, self.cells, self.reach, self.consts, self.sorted.rec, self._in, self._out, self.device)
 
+    def _gather(self, warm: float):
+        """Velocities, walls' own density and ``warm`` times the last step's stiffness sums, in the sorted records'
+        cell order (``kernels.dfsph.start_step``)."""
+        wp.launch(
+            kd.start_step,
+            self.n_active,
+            inputs=[self.sorted.rec, self.sorted.ids, self.kappa_by_id, self.wall_rho_by_id, warm],
+            outputs=[self.vel, self.kappa_sum, self.wall_rho],
+            device=self.device,
+        )
+
     def sort(self, state: State):
         """Neighbours: bins ``state`` by cell and gathers it into the sorted, packed records."""
         self.sorted.sort(self.cells, self.consts, state, self.device)
@@ -361,13 +360,7 @@ class Dfsph(Scheme):
         """lambda_max(D^-1 A) of the solvers' linear system at the sorted records' positions (after
         :meth:`wall_densities`), by power iteration: A k is the error that a velocity correction by k causes (the
         velocity pass from rest, then the error pass without the projection), D its diagonal (the factor)."""
-        wp.launch(
-            kd.start_step,
-            self.n_active,
-            inputs=[self.sorted.rec, self.sorted.ids, self.kappa_by_id, self.wall_rho_by_id, 0.0],
-            outputs=[self.vel, self.kappa_sum, self.wall_rho],
-            device=self.device,
-        )
+        self._gather(0.0)
         self._in.dt = 1.0  # A scales with dt^2 and D^-1 with 1 / dt^2: any dt
         self._launch(kd.FACTOR)
         alpha = self.alpha.numpy()[: self.n_active]
