@@ -160,18 +160,30 @@ WALLS = NeighbourPass(
 
 @wp.struct
 class ShiftInputs:
-    """Attributes: dt: (1,) the step just taken [s]."""
+    """Attributes:
+    dt: (1,) the step just taken [s].
+    mode: SHIFT_MOVE moves the particles; SHIFT_AND_STRAIN also records the largest strain rate
+        (``ShiftOutputs.strain2``); SHIFT_STRAIN_ONLY records it and moves nothing.
+    """
 
     dt: wp.array[float]
+    mode: int
 
 
 @wp.struct
 class ShiftOutputs:
     """Attributes: x: (n,) positions after the step [m], shifted in place; v: (n,) velocities [m/s],
-    corrected in place (both in the records' cell order)."""
+    corrected in place (both in the records' cell order); strain2: (1,) the largest |S|^2 over fluid particles,
+    S = (grad v + grad v^T) / 2 at the step's start [1/s^2] (atomic max; read only in the strain modes)."""
 
     x: wp.array[wp.vec3]
     v: wp.array[wp.vec3]
+    strain2: wp.array[float]
+
+
+SHIFT_MOVE = wp.constant(0)
+SHIFT_AND_STRAIN = wp.constant(1)
+SHIFT_STRAIN_ONLY = wp.constant(2)
 
 
 @wp.struct
@@ -232,6 +244,11 @@ def _shift_finish(
 ):
     if not q.active:
         return
+    if inputs.mode != SHIFT_MOVE:
+        strain = 0.5 * (q.grad_v + wp.transpose(q.grad_v))
+        wp.atomic_max(outputs.strain2, 0, wp.ddot(strain, strain))
+        if inputs.mode == SHIFT_STRAIN_ONLY:
+            return
     dr = -(consts.shift * consts.half_support * consts.c0 * inputs.dt[0]) * q.shift_sum
     if q.div > -0.9 * float(consts.dimensions):
         # Free-surface region: drop the component along the surface normal (-grad C).

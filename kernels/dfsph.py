@@ -724,3 +724,11 @@ def pressure_by_id(rho: wp.array[float], ids: wp.array[int], kappa_by_id: wp.arr
     pid = ids[i]
     r = rho[i]
     p_out[i] = r * r * (kappa_by_id[0, pid] + kappa_by_id[1, pid])
+
+
+@wp.kernel
+def sum_solvers(kappa_sum: wp.array2d[float], kappa_out: wp.array[float]):
+    """k_i = k_density,i + k_divergence,i [m^5/(kg s^2)]: the stiffness both solvers applied over the step (cell
+    order)."""
+    i = wp.tid()
+    kappa_out[i] = kappa_sum[0, i] + kappa_sum[1, i]

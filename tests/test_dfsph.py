@@ -15,6 +15,7 @@ from tests.test_cli_api import TINY, _set
 from warp_sph import validate
 from warp_sph.references import load_csv, scene_file
 from warp_sph.scene import SceneError, load_scene
+from warp_sph.schemes.dfsph import SHIFT_STRAIN
 from warp_sph.simulation import Simulation
 
 A = 0.05715  # Martin & Moyce's column width [m]
@@ -170,22 +171,36 @@ def test_time_step_follows_the_fastest_particle():
     assert not sim.scheme.weakly_compressible
 
 
+def _taylor_green(resolution):
+    data = yaml.safe_load(scene_file("taylor_green_2d").read_text())
+    data["solver"] = {"scheme": "dfsph", "kernel": "wendland_c2", "smoothing_ratio": 2.0, "shifting": 1.0}
+    data["particle_spacing"] = 1.0 / resolution
+    data["output"]["formats"], data["probes"] = [], []
+    return load_scene(data)
+
+
 def test_enclosed_flow_keeps_pressure_below_the_mean(device):
     """Every axis periodic: the solvers take pressure relative to the mean (no projection to k >= 0, the error
     from the mean density), so the low pressure at a Taylor-Green vortex's centres holds it together. Re = 100,
-    L/20, h = 2 dp, shifting 1: the kinetic energy against KE(0) exp(-16 pi^2 t / Re) at t = 0.15 s, measured
-    +1.5 %, bound 3 % (projected as in a free-surface flow, the vortex breaks up: -46 %)."""
-    data = yaml.safe_load(scene_file("taylor_green_2d").read_text())
-    data["solver"] = {"scheme": "dfsph", "kernel": "wendland_c2", "smoothing_ratio": 2.0, "shifting": 1.0}
-    data["particle_spacing"] = 1.0 / 20
-    data["output"]["formats"], data["probes"] = [], []
-    sim = Simulation(load_scene(data), device=device)
+    L/20, h = 2 dp, shifting 1: the kinetic energy against KE(0) exp(-16 pi^2 t / Re) at t = 0.1 s, measured
+    +1.2 %, bound 2.5 % (projected as in a free-surface flow, the vortex breaks up: -61 %)."""
+    sim = Simulation(_taylor_green(20), device=device)
     assert sim.scheme.enclosed
     ke0 = float(np.sum(sim.fluid()["velocity"] ** 2))
-    sim.advance_to(0.15)
+    sim.advance_to(0.1)
     ke = float(np.sum(sim.fluid()["velocity"] ** 2))
     expected = ke0 * math.exp(-16.0 * math.pi**2 * sim.time / 100.0)
-    assert abs(ke / expected - 1.0) < 0.03, ke / expected
+    assert abs(ke / expected - 1.0) < 0.025, ke / expected
+
+
+def test_shifting_bounds_the_strain_per_step(device):
+    """With particle shifting, dt <= SHIFT_STRAIN / max |S| (S = (grad v + grad v^T) / 2), measured before the
+    first step: Taylor-Green's largest strain rate is sqrt(2) U k (U = 1 m/s, k = 2 pi / L), so the first dt is
+    SHIFT_STRAIN / (sqrt(2) 2 pi) = 1.69 ms, not the velocity CFL's 4 ms. At L/50 the SPH gradient reads the
+    strain 2.5 % low (dt +2.5 %); bound 5 %."""
+    sim = Simulation(_taylor_green(50), device=device)
+    expected = SHIFT_STRAIN / (math.sqrt(2.0) * 2.0 * math.pi)
+    assert sim.dt == pytest.approx(expected, rel=0.05)
 
 
 def test_droplet_stops_at_the_wall(device):

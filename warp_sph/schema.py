@@ -237,7 +237,8 @@ SCENE = Key(
                     "float",
                     "particle shifting coefficient A (0: off): each step moves fluid particles by "
                     "-A h c0 dt grad C (delta+-SPH; dfsph, without a sound speed: -A h (cfl h) grad C, WCSPH's "
-                    "shift at its acoustic step), against the clumping of tensile instability",
+                    "shift at its acoustic step, and dt bounded so that a step shears the lattice by little), against "
+                    "the clumping of tensile instability",
                     default=0.0,
                     low=0.0,
                     high=2.0,

@@ -7,7 +7,8 @@
 with one neighbour search per step, in SPlisHSPlasH's order: the divergence solver makes the velocity of the
 step's start divergence-free at the step's positions, the density solver makes the predicted density of the
 step's end the rest density. The time step follows the CFL condition on the fastest fluid particle (not the
-sound speed): dt = cfl dp / max |v|, at most ``solver.dt_max`` and the laminar viscosity's bound.
+sound speed): dt = cfl dp / max |v|, at most ``solver.dt_max``, the laminar viscosity's bound and, with particle
+shifting, SHIFT_STRAIN / max |strain rate|.
 
 The solvers' iterations are Jacobi sweeps of two passes over neighbours (the error and its stiffness, then
 the velocity correction); their mean-error reduction and the convergence test stay on the device (a
@@ -26,7 +27,7 @@ from warp_sph.kernels import corrections as kcorr
 from warp_sph.kernels import dfsph as kd
 from warp_sph.kernels import neighbours as kn
 from warp_sph.schemes.base import Scheme
-from warp_sph.schemes.wcsph import Sorted
+from warp_sph.schemes.wcsph import Sorted, launch_shift
 from warp_sph.smoothing import kernel_values
 from warp_sph.state import State
 
@@ -62,6 +63,13 @@ CONTACT_FACTOR = 1.06
 ERROR_CAP = 0.01
 # The divergence solver leaves alone particles below this fraction of rho0 (kernels.dfsph).
 DIVERGENCE_FLOOR = 0.9
+# With particle shifting, dt is also at most SHIFT_STRAIN / max |S| (S: the strain rate, symmetric part of
+# grad v): a step may shear the lattice by this much at most. A shift pass per step can undo only so much
+# disorder (a larger shift per step collapses it: 2x and 2.5x did on Taylor-Green), so the flow's shear per step
+# must stay below what one pass undoes. Taylor-Green at L/50 (|S| = sqrt(2) U k at the start): at the velocity
+# CFL alone (0.036 per step) the lattice rearranges at 0.15-0.2 s and loses 14 % of the kinetic energy; with dt
+# held at 2 ms (0.018) the energy's decay rate is 1.4 % off, at 1.5 ms (0.013) 0.0 %, at 1 ms (0.009) 2.6 %.
+SHIFT_STRAIN = 0.015
 
 
 def _lattice_radii(model, kernel) -> np.ndarray:
@@ -131,7 +139,9 @@ class Dfsph(Scheme):
             self.consts.c0 = 1.0
             self._shift_in = kcorr.ShiftInputs()
             self._shift_in.dt = wp.full(1, self.cfl * model.half_support, dtype=float, device=self.device)
+            self._shift_in.mode = kcorr.SHIFT_AND_STRAIN
             self._shift_out = kcorr.ShiftOutputs()
+            self._shift_out.strain2 = wp.zeros(1, dtype=float, device=self.device)
         d, n, dev = model.dimensions, self.n, self.device
         period = model.period if model.period is not None else np.zeros(3)
         self.cells = CellList(*self.bounds, model.support, n, d, dev, period=period, align=self.align, ids=model.n)
@@ -208,11 +218,20 @@ class Dfsph(Scheme):
         self._in.omega = OMEGA_LIMIT_FRACTION * 2.0 / self.lambda_max
         speed2 = np.max(np.sum(state.v.numpy()[: self.n_active] ** 2, axis=1), initial=0.0)
         self.speed2.fill_(float(speed2))
+        if self.shifting:  # the first step's strain rate, from the records just sorted (nothing moves)
+            self._shift_in.mode = kcorr.SHIFT_STRAIN_ONLY
+            self._shift(state)
+            self._shift_in.mode = kcorr.SHIFT_AND_STRAIN
 
     def stable_dt(self) -> float:
-        """dt = min(cfl dp / max |v|, dt_max, 0.125 h^2 / nu) [s], from the last step's velocities."""
+        """dt = min(cfl dp / max |v|, dt_max, 0.125 h^2 / nu) [s], from the last step's velocities; with particle
+        shifting also at most SHIFT_STRAIN / max |S| (the strain rate at the last step's start)."""
         vmax = math.sqrt(max(float(self.speed2.numpy()[0]), 0.0))
         dt = self.cfl * self.model.dp / vmax if vmax > 0.0 else math.inf
+        if self.shifting:
+            strain = math.sqrt(max(float(self._shift_out.strain2.numpy()[0]), 0.0))
+            if strain > 0.0:
+                dt = min(dt, SHIFT_STRAIN / strain)
         return min(dt, self.dt_max, self.viscous_dt)
 
     def stats(self) -> dict:
@@ -235,27 +254,28 @@ class Dfsph(Scheme):
             self._out.force = wp.zeros(self.n, dtype=wp.vec3, device=self.device)
         self.sort(state)
         self._gather(1.0)
-        total = self.kappa_sum.numpy().sum(axis=0)
-        self.kappa.assign(total.astype(np.float32))
+        wp.launch(kd.sum_solvers, self.n_active, inputs=[self.kappa_sum], outputs=[self.kappa], device=self.device)
         self._in.kappa = self.kappa
         self._out.force.zero_()
         self._launch(kd.WALL_FORCE)
-        ids = self.sorted.ids.numpy()[: self.n_active]
-        force = self._out.force.numpy()[: self.n_active]
-        out = np.zeros((self.model.n - self.n_fluid, 3))
-        wall = ids >= self.n_fluid
-        out[ids[wall] - self.n_fluid] = force[wall]
+        out = self._by_boundary_id(self.sorted.ids, self._out.force)
         self.kappa.zero_()
         return out
 
     def solver_state(self) -> dict:
-        """The last step's stiffness sums by id (both solvers' warm start) and the fastest speed (the next dt)."""
-        return {"dfsph_kappa": self.kappa_by_id.numpy().copy(), "dfsph_speed2": self.speed2.numpy().copy()}
+        """The last step's stiffness sums by id (both solvers' warm start), the fastest speed and, with shifting,
+        the largest strain rate (both set the next dt)."""
+        out = {"dfsph_kappa": self.kappa_by_id.numpy().copy(), "dfsph_speed2": self.speed2.numpy().copy()}
+        if self.shifting:
+            out["dfsph_strain2"] = self._shift_out.strain2.numpy().copy()
+        return out
 
     def restore_solver_state(self, arrays: dict) -> None:
         if "dfsph_kappa" in arrays:
             self.kappa_by_id.assign(arrays["dfsph_kappa"])
             self.speed2.assign(arrays["dfsph_speed2"])
+        if self.shifting and "dfsph_strain2" in arrays:
+            self._shift_out.strain2.assign(arrays["dfsph_strain2"])
 
     def pressure_of(self, state: State) -> np.ndarray:
         """p_i = rho_i^2 (sum of both solvers' stiffness over the last step) [Pa], (n_active,) in state order."""
@@ -312,17 +332,7 @@ class Dfsph(Scheme):
             )
         if self.shifting:
             with self.timer("shift"):
-                self._shift_out.x, self._shift_out.v = state_out.x, state_out.v
-                kn.launch(
-                    kcorr.SHIFT,
-                    self.cells,
-                    self.reach,
-                    self.consts,
-                    self.sorted.rec,
-                    self._shift_in,
-                    self._shift_out,
-                    self.device,
-                )
+                self._shift(state_out)
         it = self.iterations.numpy()
         err = self.error.numpy()
         self.last = {
@@ -340,6 +350,12 @@ class Dfsph(Scheme):
     # --- stages ------------------------------------------------------------------------------------------------
     def _launch(self, spec):
         kn.launch(spec, self.cells, self.reach, self.consts, self.sorted.rec, self._in, self._out, self.device)
+
+    def _shift(self, state: State):
+        """Particle shifting of ``state`` (cell order) from the sorted records, recording the largest strain rate
+        for the next dt (or only recording it, in SHIFT_STRAIN_ONLY mode)."""
+        self._shift_out.strain2.zero_()
+        launch_shift(self, self.reach, state)
 
     def _gather(self, warm: float):
         """Velocities, walls' own density and ``warm`` times the last step's stiffness sums, in the sorted records'

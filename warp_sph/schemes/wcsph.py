@@ -133,6 +133,22 @@ class Verlet:
 INTEGRATORS = {"symplectic": Symplectic, "verlet": Verlet}
 
 
+def launch_shift(scheme, reach: wp.array, state_out: State):
+    """Particle shifting (``kernels.corrections.SHIFT``) of ``state_out`` (cell order) from the records of the
+    step's start, with ``scheme``'s cell list, constants and shift structs (WCSPH and DFSPH alike)."""
+    scheme._shift_out.x, scheme._shift_out.v = state_out.x, state_out.v
+    kn.launch(
+        kcorr.SHIFT,
+        scheme.cells,
+        reach,
+        scheme.consts,
+        scheme.sorted.rec,
+        scheme._shift_in,
+        scheme._shift_out,
+        scheme.device,
+    )
+
+
 class Wcsph(Scheme):
     """Weakly-compressible SPH with dynamic or Adami wall particles; symplectic or Verlet time integration;
     optional summation density and particle shifting. See :class:`~warp_sph.schemes.base.Scheme`."""
@@ -193,7 +209,9 @@ class Wcsph(Scheme):
         self._shift_in = kcorr.ShiftInputs()
         self._shift_in.dt = self.dt_step
         self._wall_force = None  # allocated on the first force probe sample
+        self._shift_in.mode = kcorr.SHIFT_MOVE
         self._shift_out = kcorr.ShiftOutputs()
+        self._shift_out.strain2 = wp.zeros(1, dtype=float, device=self.device)  # read by DFSPH only
 
     def idle_scratch(self, dtype, length: int) -> wp.array:
         """``length`` elements of ``dtype`` (16 n bytes in all) over the sorted records, whose contents matter
@@ -367,17 +385,7 @@ class Wcsph(Scheme):
 
     def shift(self, state_out: State):
         """Particle shifting of the new state, from the concentration gradient at the step's start."""
-        self._shift_out.x, self._shift_out.v = state_out.x, state_out.v
-        kn.launch(
-            kcorr.SHIFT,
-            self.cells,
-            self._no_reach,
-            self.consts,
-            self.sorted.rec,
-            self._shift_in,
-            self._shift_out,
-            self.device,
-        )
+        launch_shift(self, self._no_reach, state_out)
 
     def resum(self, state: State):
         """Leaves ``state`` with the summation density of its own positions."""
@@ -407,12 +415,7 @@ class Wcsph(Scheme):
             self._wall_force,
             self.device,
         )
-        ids = self.sorted.ids.numpy()[: self.n_active]
-        force = self._wall_force.force.numpy()[: self.n_active]
-        out = np.zeros((self.model.n - self.n_fluid, 3))
-        wall = ids >= self.n_fluid
-        out[ids[wall] - self.n_fluid] = force[wall]
-        return out
+        return self._by_boundary_id(self.sorted.ids, self._wall_force.force)
 
     def unpack(self, state: State):
         """Writes the sorted records back into ``state`` (cell order)."""
