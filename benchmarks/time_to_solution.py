@@ -34,10 +34,17 @@ def _front(sim, case):
     return float(x.max()) if case == "dam_break_2d" else float(sim.scene.fluid_blocks[0].min[0] - x.min())
 
 
-def run(case, scheme, device, big_t, resolution_2d, dp_3d):
+def run(case, scheme, device, big_t, resolution_2d, dp_3d, lists=None):
+    """One run; ``lists`` (DFSPH): True passes over neighbour lists, False over the cells, None the device's
+    default (``warp_sph.schemes.dfsph.LIST_DEVICES``)."""
+    import warp_sph.schemes.dfsph as dfsph
     from warp_sph.references import scene_file
     from warp_sph.scene import load_scene
     from warp_sph.simulation import Simulation
+
+    default = dfsph.LIST_DEVICES
+    if lists is not None:
+        dfsph.LIST_DEVICES = ("cpu", "cuda") if lists else ()
 
     scene = load_scene(scene_file(case))
     a = 0.05715 if case == "dam_break_2d" else 1.228
@@ -50,9 +57,10 @@ def run(case, scheme, device, big_t, resolution_2d, dp_3d):
     sim.advance_to(t_end)
     wall = time.perf_counter() - start
     stats = sim.scheme.stats()
+    dfsph.LIST_DEVICES = default
     return {
         "case": case,
-        "scheme": scheme,
+        "scheme": scheme + {None: "", True: " (lists)", False: " (cells)"}[lists],
         "fluid": sim.n_fluid,
         "boundary": sim.n_boundary,
         "simulated_s": sim.time,
@@ -76,6 +84,11 @@ def main(argv=None):
     p.add_argument("--T", type=float, default=2.0, help="dimensionless end time T = t sqrt(2 g / a)")
     p.add_argument("--resolution-2d", type=int, default=40, help="a / dp of the 2D case (shipped: 40)")
     p.add_argument("--dp-3d", type=float, default=0.04, help="spacing of the 3D case [m] (shipped: 0.04)")
+    p.add_argument(
+        "--both-loops",
+        action="store_true",
+        help="run DFSPH twice, over neighbour lists and over the cells (the baseline of the lists)",
+    )
     p.add_argument("--json", help="write the rows here")
     args = p.parse_args(argv)
     import numpy as np
@@ -89,7 +102,11 @@ def main(argv=None):
     print(f"device {device} ({wp.get_device(device).name}), T = {args.T}")
     rows = []
     for case in args.cases:
-        pair = {s: run(case, s, device, args.T, args.resolution_2d, args.dp_3d) for s in ("wcsph", "dfsph")}
+        pair = {"wcsph": run(case, "wcsph", device, args.T, args.resolution_2d, args.dp_3d)}
+        for lists in (True, False) if args.both_loops else (None,):
+            r = run(case, "dfsph", device, args.T, args.resolution_2d, args.dp_3d, lists)
+            pair[r["scheme"]] = r
+        dfsph = [k for k in pair if k != "wcsph"]
         if case == "dam_break_2d":
             ko = load_csv("koshizuka_oka_1996_mps_front.csv")
             ref, ref_name = float(np.interp(args.T, ko[:, 0], ko[:, 1])), "Koshizuka & Oka"
@@ -99,8 +116,8 @@ def main(argv=None):
             r["front_reference"], r["front_reference_name"] = ref, ref_name
             r["front_error"] = r["front_over_a"] / ref - 1.0
             rows.append(r)
-        speedup = pair["wcsph"]["wall_per_sim_s"] / pair["dfsph"]["wall_per_sim_s"]
-        pair["dfsph"]["speedup_over_wcsph"] = speedup
+        for k in dfsph:
+            pair[k]["speedup_over_wcsph"] = pair["wcsph"]["wall_per_sim_s"] / pair[k]["wall_per_sim_s"]
         print(f"\n{case}: {pair['wcsph']['fluid']} fluid + {pair['wcsph']['boundary']} boundary particles")
         print(
             "| scheme | steps | mean dt [s] | wall [s] | wall-s per sim-s | ms per sim-s per fluid particle "
@@ -115,13 +132,15 @@ def main(argv=None):
                 f"| {r['ms_per_sim_s_per_fluid_particle']:.2f} | {its} | {err} | {r['front_over_a']:.3f} "
                 f"| {100 * r['front_error']:+.1f} % |"
             )
-        print(f"DFSPH: {speedup:.2f}x less wall time per simulated second than WCSPH (target 5x)")
-        if device == "cpu":
-            ms = pair["dfsph"]["ms_per_sim_s_per_fluid_particle"]
-            print(
-                f"DFSPH: {ms:.2f} ms per simulated second per fluid particle; SPlisHSPlasH (one thread, its own dam "
-                f"break): {SPLISHSPLASH_MS_PER_SIM_S_PER_PARTICLE} ms (target: within 1.5x, {ms / 1.3:.2f}x)"
-            )
+        for k in dfsph:
+            r = pair[k]
+            print(f"{k}: {r['speedup_over_wcsph']:.2f}x less wall time per simulated second than WCSPH (target 5x)")
+            if device == "cpu":
+                ms = r["ms_per_sim_s_per_fluid_particle"]
+                print(
+                    f"{k}: {ms:.2f} ms per simulated second per fluid particle; SPlisHSPlasH (one thread, its own "
+                    f"dam break): {SPLISHSPLASH_MS_PER_SIM_S_PER_PARTICLE} ms (target: within 1.5x, {ms / 1.3:.2f}x)"
+                )
     if args.json:
         pathlib.Path(args.json).write_text(json.dumps(rows, indent=1))
 

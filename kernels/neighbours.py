@@ -320,3 +320,143 @@ def _list_finish(i: int, q: ListParticle, consts: SphConstants, rec: Records, in
 LIST_NEIGHBOURS = NeighbourPass(
     "list_neighbours", ListInputs, ListOutputs, _list_begin, _list_pair, _list_finish, radius=_list_radius
 )
+
+
+# --- neighbour lists: the loop's neighbours recorded once, for a scheme that passes over them many times -------
+
+
+@wp.struct
+class NeighbourList:
+    """Attributes:
+    count: (n,) neighbours of each particle within the list's radius, itself included (cell order).
+    index: (n, width) their indices into the cell-ordered arrays, in the cell loop's order.
+    most: (1,) the largest count (atomic max): above ``width`` the list overflowed and must be built wider.
+    """
+
+    count: wp.array[int]
+    index: wp.array2d[int]
+    most: wp.array[int]
+
+
+@wp.struct
+class RecordParticle:
+    x: wp.vec3
+    active: bool
+    i: int
+    wall: bool
+    n: int
+
+
+@wp.func
+def _record_begin(i: int, consts: SphConstants, rec: Records, inputs: ListInputs):
+    q = RecordParticle()
+    a = rec.x_rho[i]
+    q.x = xyz(a)
+    q.active = True
+    q.i = i
+    q.wall = a[3] < 0.0
+    q.n = 0
+    return q
+
+
+@wp.func
+def _record_pair(
+    q: RecordParticle,
+    j: int,
+    aj: wp.vec4,
+    rij: wp.vec3,
+    r2: float,
+    consts: SphConstants,
+    rec: Records,
+    inputs: ListInputs,
+    outputs: NeighbourList,
+):
+    out = q
+    if q.wall and aj[3] < 0.0:
+        return out  # a boundary particle lists its fluid neighbours only
+    if q.n < outputs.index.shape[1]:
+        outputs.index[q.i, q.n] = j  # each thread owns its row
+    out.n = q.n + 1
+    return out
+
+
+@wp.func
+def _record_finish(
+    i: int, q: RecordParticle, consts: SphConstants, rec: Records, inputs: ListInputs, outputs: NeighbourList
+):
+    outputs.count[i] = q.n
+    wp.atomic_max(outputs.most, 0, q.n)
+
+
+# Records every particle's neighbours within inputs.radius, itself included, in the order the cell loop meets
+# them, a boundary particle's fluid neighbours only: a pass run over the list (listed_kernel) then sums its pairs
+# in the same order as over the cells, so its results are the same to the bit, if its pair does nothing for a
+# boundary particle and a boundary neighbour (``boundary_sees_fluid_only``'s contract; every DFSPH pass keeps
+# it). A wall away from the water then lists nothing and costs a pass nearly nothing.
+RECORD_NEIGHBOURS = NeighbourPass(
+    "record_neighbours",
+    ListInputs,
+    NeighbourList,
+    _record_begin,
+    _record_pair,
+    _record_finish,
+    radius=_list_radius,
+    boundary_sees_fluid_only=True,
+)
+
+
+@functools.cache
+def listed_kernel(spec: NeighbourPass, periodic: bool):
+    """The kernel ``(grid, neighbours, consts, rec, inputs, outputs)`` that runs ``spec`` over the neighbours a
+    :class:`NeighbourList` holds (built by RECORD_NEIGHBOURS with a radius no smaller than the pass's cut-off,
+    from the same records; the pass must keep ``boundary_sees_fluid_only``'s contract): no cell ranges and no
+    candidates beyond the cut-off, so a pass costs its pairs alone. ``periodic`` adds the nearest image, as in
+    :func:`neighbour_kernel`."""
+    begin, pair, finish, radius = spec.begin, spec.pair, spec.finish, spec.radius
+    support_cut = radius is None
+    inputs_t, outputs_t = spec.inputs, spec.outputs
+
+    def listed_loop(
+        grid: CellGrid,
+        neighbours: NeighbourList,
+        consts: SphConstants,
+        rec: Records,
+        inputs: inputs_t,
+        outputs: outputs_t,
+    ):
+        i = wp.tid()
+        q = begin(i, consts, rec, inputs)
+        if q.active:
+            xi = q.x
+            if wp.static(support_cut):
+                r_cut = consts.kernel.support
+            else:
+                r_cut = radius(consts, inputs)
+            cut2 = r_cut * r_cut
+            for k in range(wp.min(neighbours.count[i], neighbours.index.shape[1])):
+                j = neighbours.index[i, k]
+                aj = rec.x_rho[j]
+                rij = xi - xyz(aj)
+                if wp.static(periodic):
+                    rij = min_image(grid, rij)
+                r2 = wp.dot(rij, rij)
+                if r2 >= cut2:
+                    continue
+                q = pair(q, j, aj, rij, r2, consts, rec, inputs, outputs)
+        finish(i, q, consts, rec, inputs, outputs)
+
+    name = spec.name + "_listed" + ("_periodic" if periodic else "")
+    return wp.kernel(listed_loop, name=name, module="unique", enable_backward=False)
+
+
+def launch_listed(spec: NeighbourPass, cells, neighbours, consts, rec, inputs, outputs, device):
+    """Runs ``spec`` over every binned particle of ``cells`` by the :class:`NeighbourList` ``neighbours``."""
+    kernel = listed_kernel(spec, bool(cells.grid.periodic))
+    wp.launch(
+        kernel,
+        cells.n_active,
+        inputs=[cells.grid, neighbours, consts, rec, inputs],
+        outputs=[outputs],
+        device=device,
+        block_dim=spec.block_dim or 256,
+    )

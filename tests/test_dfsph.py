@@ -265,3 +265,48 @@ def test_walls_carry_the_still_waters_weight(device):
     print(f"vertical {-mean[1] - 1.0:+.4f}, horizontal {mean[0]:+.2e}")
     assert abs(-mean[1] - 1.0) < 0.005
     assert abs(mean[0]) < 1.0e-3
+
+
+@pytest.mark.parametrize("case", ["dam_break_2d", "taylor_green_2d"])
+def test_listed_passes_match_the_cell_loop(device, case, monkeypatch):
+    """A step's passes over the neighbour list (kernels.neighbours.listed_kernel) sum the same pairs in the same
+    order as the cell loop, so ten steps of a dam break (closed walls, a/20) and of Taylor-Green (periodic, L/20)
+    end in the same positions and velocities to the bit, also when the list starts too narrow (LIST_SLACK 0.2)
+    and is rebuilt as wide as the most crowded particle; its counts (self included, a boundary particle's fluid
+    neighbours only) match a brute-force count within the support."""
+    import warp_sph.schemes.dfsph as dfsph
+
+    def run(devices, slack=dfsph.LIST_SLACK):
+        monkeypatch.setattr(dfsph, "LIST_DEVICES", devices)
+        monkeypatch.setattr(dfsph, "LIST_SLACK", slack)
+        scene = load_scene(scene_file(case))
+        scene.solver.scheme = "dfsph"
+        scene.output.formats, scene.probes = [], []
+        scene.particle_spacing = 0.05715 / 20 if case == "dam_break_2d" else 0.05
+        sim = Simulation(scene, device=device)
+        for _ in range(10):
+            sim.step()
+        return sim
+
+    cells = run(())
+    assert not cells.scheme.listed
+    for slack in (1.5, 0.2):
+        listed = run(("cpu", "cuda"), slack)
+        assert listed.scheme.listed
+        for key in ("position", "velocity"):
+            np.testing.assert_array_equal(listed.fluid()[key], cells.fluid()[key])
+    nb = listed.scheme.neighbours
+    width = nb.index.shape[1]
+    count = nb.count.numpy()[: listed.scheme.n_active]
+    assert count.max() == width  # rebuilt to the most crowded particle's count (slack 0.2 < 1)
+    if case == "dam_break_2d":
+        x = listed.scheme.sorted.rec.x_rho.numpy()[: listed.scheme.n_active, :3].astype(np.float64)
+        r2 = np.sum((x[:, None, :] - x[None, :, :]) ** 2, axis=2)
+        support = float(listed.scheme.consts.kernel.support)
+        # a boundary particle lists its fluid neighbours only
+        fluid = listed.scheme.sorted.rec.x_rho.numpy()[: listed.scheme.n_active, 3] > 0.0
+        listable = fluid[:, None] | fluid[None, :]
+        brute = np.sum((r2 < support**2) & listable, axis=1)
+        # float32 positions: a pair within 1e-6 of the support may fall either side
+        near = np.sum((np.abs(np.sqrt(r2) - support) < 1e-6 * support) & listable, axis=1)
+        assert np.all(np.abs(count - brute) <= near)

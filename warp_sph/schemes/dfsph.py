@@ -63,6 +63,13 @@ CONTACT_FACTOR = 1.06
 ERROR_CAP = 0.01
 # The divergence solver leaves alone particles below this fraction of rho0 (kernels.dfsph).
 DIVERGENCE_FLOOR = 0.9
+# Neighbour lists (kernels.neighbours.RECORD_NEIGHBOURS, listed_kernel): a step passes over the same neighbours
+# about 16 times, so on these devices it records them once per step and each pass then visits its pairs alone
+# instead of every candidate of the cells around (in 3D at h = 1.3 dp, 2 cells per support, about 3.7 candidates
+# a neighbour). The list holds LIST_SLACK x a full lattice's neighbours and is built wider when a step's most
+# crowded particle overflows it. The GPU keeps the cell loop until the list is measured there.
+LIST_DEVICES = ("cpu",)
+LIST_SLACK = 1.5
 # With particle shifting, dt is also at most SHIFT_STRAIN / max |S| (S: the strain rate, symmetric part of
 # grad v): a step may shear the lattice by this much at most. A shift pass per step can undo only so much
 # disorder (a larger shift per step collapses it: 2x and 2.5x did on Taylor-Green), so the flow's shear per step
@@ -147,6 +154,12 @@ class Dfsph(Scheme):
         self.cells = CellList(*self.bounds, model.support, n, d, dev, period=period, align=self.align, ids=model.n)
         self.sorted = Sorted(n, dev)
         self.reach = wp.zeros(1, dtype=float, device=dev)  # records are evaluated where they were binned
+        self.listed = ("cuda" if wp.get_device(dev).is_cuda else "cpu") in LIST_DEVICES
+        if self.listed:
+            self._list_in = kn.ListInputs()
+            self._list_in.radius = float(self.consts.kernel.support)
+            lattice = len(_lattice_radii(model, self.consts.kernel))
+            self.neighbours = self._new_list(int(math.ceil(LIST_SLACK * lattice)))
         # Per particle, cell order: density, factor, the two velocities of a step (after
         # the divergence solver; after the non-pressure forces and the density solver), the current stiffness
         # and the stiffness applied so far per solver (row 0 density, row 1 divergence).
@@ -203,7 +216,8 @@ class Dfsph(Scheme):
     def nbytes(self) -> int:
         """Device memory of the scratch (records, per-particle solver arrays, by-id arrays, cell list) [bytes]."""
         n, n_model = self.n, self.model.n
-        return self.sorted.nbytes + n * (4 * 5 + 12 * 2 + 4) + n_model * 12 + self.cells.nbytes
+        listed = self.neighbours.index.shape[1] * n * 4 + n * 4 if self.listed else 0
+        return self.sorted.nbytes + n * (4 * 5 + 12 * 2 + 4) + n_model * 12 + self.cells.nbytes + listed
 
     def set_active(self, n_active: int):
         super().set_active(n_active)
@@ -349,7 +363,12 @@ class Dfsph(Scheme):
 
     # --- stages ------------------------------------------------------------------------------------------------
     def _launch(self, spec):
-        kn.launch(spec, self.cells, self.reach, self.consts, self.sorted.rec, self._in, self._out, self.device)
+        if self.listed:
+            kn.launch_listed(
+                spec, self.cells, self.neighbours, self.consts, self.sorted.rec, self._in, self._out, self.device
+            )
+        else:
+            kn.launch(spec, self.cells, self.reach, self.consts, self.sorted.rec, self._in, self._out, self.device)
 
     def _shift(self, state: State):
         """Particle shifting of ``state`` (cell order) from the sorted records, recording the largest strain rate
@@ -369,8 +388,39 @@ class Dfsph(Scheme):
         )
 
     def sort(self, state: State):
-        """Neighbours: bins ``state`` by cell and gathers it into the sorted, packed records."""
+        """Neighbours: bins ``state`` by cell and gathers it into the sorted, packed records (and, on the list
+        devices, records each particle's neighbours)."""
         self.sorted.sort(self.cells, self.consts, state, self.device)
+        if self.listed:
+            self._record_neighbours()
+
+    def _new_list(self, width: int) -> kn.NeighbourList:
+        nb = kn.NeighbourList()
+        nb.count = wp.zeros(self.n, dtype=int, device=self.device)
+        nb.index = wp.zeros((self.n, width), dtype=int, device=self.device)
+        nb.most = wp.zeros(1, dtype=int, device=self.device)
+        return nb
+
+    def _record_neighbours(self):
+        """The neighbour list of the sorted records; rebuilt wider (LIST_SLACK x the most crowded particle's
+        count) when a particle has more neighbours than it holds."""
+        while True:
+            nb = self.neighbours
+            nb.most.zero_()
+            kn.launch(
+                kn.RECORD_NEIGHBOURS,
+                self.cells,
+                self.reach,
+                self.consts,
+                self.sorted.rec,
+                self._list_in,
+                nb,
+                self.device,
+            )
+            most = int(nb.most.numpy()[0])
+            if most <= nb.index.shape[1]:
+                return
+            self.neighbours = self._new_list(max(most, int(math.ceil(LIST_SLACK * most))))
 
     def spectral_radius(self) -> float:
         """lambda_max(D^-1 A) of the solvers' linear system at the sorted records' positions (after
