@@ -274,6 +274,7 @@ class ListParticle:
     x: wp.vec3
     active: bool
     i: int
+    wall: bool
     n: int
 
 
@@ -285,9 +286,11 @@ def _list_radius(consts: SphConstants, inputs: ListInputs):
 @wp.func
 def _list_begin(i: int, consts: SphConstants, rec: Records, inputs: ListInputs):
     q = ListParticle()
-    q.x = xyz(rec.x_rho[i])
+    a = rec.x_rho[i]
+    q.x = xyz(a)
     q.active = True
     q.i = i
+    q.wall = a[3] < 0.0
     q.n = 0
     return q
 
@@ -338,30 +341,9 @@ class NeighbourList:
     most: wp.array[int]
 
 
-@wp.struct
-class RecordParticle:
-    x: wp.vec3
-    active: bool
-    i: int
-    wall: bool
-    n: int
-
-
-@wp.func
-def _record_begin(i: int, consts: SphConstants, rec: Records, inputs: ListInputs):
-    q = RecordParticle()
-    a = rec.x_rho[i]
-    q.x = xyz(a)
-    q.active = True
-    q.i = i
-    q.wall = a[3] < 0.0
-    q.n = 0
-    return q
-
-
 @wp.func
 def _record_pair(
-    q: RecordParticle,
+    q: ListParticle,
     j: int,
     aj: wp.vec4,
     rij: wp.vec3,
@@ -382,7 +364,7 @@ def _record_pair(
 
 @wp.func
 def _record_finish(
-    i: int, q: RecordParticle, consts: SphConstants, rec: Records, inputs: ListInputs, outputs: NeighbourList
+    i: int, q: ListParticle, consts: SphConstants, rec: Records, inputs: ListInputs, outputs: NeighbourList
 ):
     outputs.count[i] = q.n
     wp.atomic_max(outputs.most, 0, q.n)
@@ -397,7 +379,7 @@ RECORD_NEIGHBOURS = NeighbourPass(
     "record_neighbours",
     ListInputs,
     NeighbourList,
-    _record_begin,
+    _list_begin,
     _record_pair,
     _record_finish,
     radius=_list_radius,
