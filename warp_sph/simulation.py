@@ -185,12 +185,7 @@ class Simulation:
         """``(force, x)``: the force [N] (per metre in 2D) the fluid exerts on each boundary particle and its
         position [m], both (n_boundary, 3) by id - n_fluid (force probes)."""
         force = self.scheme.boundary_forces(self.state)
-        n = self.scheme.n_active
-        ids = self.state.ids.numpy()[:n]
-        wall = ids >= self.n_fluid
-        x = np.zeros((self.n_boundary, 3))
-        x[ids[wall] - self.n_fluid] = self.state.x.numpy()[:n][wall]
-        return force, x
+        return force, self.scheme.by_boundary_id(self.state.ids, self.state.x)
 
     # --- sizes ---------------------------------------------------------------------------------------
     @property

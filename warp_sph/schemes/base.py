@@ -134,14 +134,14 @@ class Scheme(abc.ABC):
         id - n_fluid (force probes). Optional: a scheme without it cannot run force probes."""
         raise NotImplementedError(f"{type(self).__name__} does not compute wall forces (force probes)")
 
-    def _by_boundary_id(self, ids: wp.array, force: wp.array) -> np.ndarray:
-        """Host copy of a per-record force (cell order, records' ``ids``) on the boundary records, (n_boundary, 3)
-        by id - n_fluid, as :meth:`boundary_forces` returns it."""
+    def by_boundary_id(self, ids: wp.array, values: wp.array) -> np.ndarray:
+        """Host copy of a per-particle vector (``values``, in the order of ``ids``: records or a state) on the
+        active boundary particles, (n_boundary, 3) by id - n_fluid, as :meth:`boundary_forces` returns forces."""
         ids = ids.numpy()[: self.n_active]
-        force = force.numpy()[: self.n_active]
+        values = values.numpy()[: self.n_active]
         out = np.zeros((self.model.n - self.n_fluid, 3))
         wall = ids >= self.n_fluid
-        out[ids[wall] - self.n_fluid] = force[wall]
+        out[ids[wall] - self.n_fluid] = values[wall]
         return out
 
     def solver_state(self) -> dict:

@@ -272,7 +272,7 @@ class Dfsph(Scheme):
         self._in.kappa = self.kappa
         self._out.force.zero_()
         self._launch(kd.WALL_FORCE)
-        out = self._by_boundary_id(self.sorted.ids, self._out.force)
+        out = self.by_boundary_id(self.sorted.ids, self._out.force)
         self.kappa.zero_()
         return out
 

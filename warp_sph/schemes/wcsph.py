@@ -415,7 +415,7 @@ class Wcsph(Scheme):
             self._wall_force,
             self.device,
         )
-        return self._by_boundary_id(self.sorted.ids, self._wall_force.force)
+        return self.by_boundary_id(self.sorted.ids, self._wall_force.force)
 
     def unpack(self, state: State):
         """Writes the sorted records back into ``state`` (cell order)."""
