@@ -322,6 +322,15 @@ def _error_begin(i: int, consts: SphConstants, rec: Records, inputs: DfsphInputs
 
 
 @wp.func
+def _error_term(
+    q: ErrorParticle, j: int, g: wp.vec3, consts: SphConstants, rec: Records, inputs: DfsphInputs, outputs: DfsphOutputs
+):
+    out = q
+    out.rhodot += consts.mass * wp.dot(q.v - inputs.vel[j], g)
+    return out
+
+
+@wp.func
 def _error_pair(
     q: ErrorParticle,
     j: int,
@@ -335,8 +344,7 @@ def _error_pair(
 ):
     out = q
     if q.fluid or aj[3] > 0.0:  # walls do not compress each other
-        g = kernel_grad(consts.kernel, rij, wp.sqrt(r2))
-        out.rhodot += consts.mass * wp.dot(q.v - inputs.vel[j], g)
+        out = _error_term(q, j, kernel_grad(consts.kernel, rij, wp.sqrt(r2)), consts, rec, inputs, outputs)
     return out
 
 
@@ -368,7 +376,14 @@ def _error_finish(
 
 
 ERROR = NeighbourPass(
-    "dfsph_error", DfsphInputs, DfsphOutputs, _error_begin, _error_pair, _error_finish, boundary_sees_fluid_only=True
+    "dfsph_error",
+    DfsphInputs,
+    DfsphOutputs,
+    _error_begin,
+    _error_pair,
+    _error_finish,
+    boundary_sees_fluid_only=True,
+    gradient_pair=_error_term,  # a wall particle's listed neighbours are fluid: the wall-wall test is moot
 )
 
 
@@ -394,6 +409,21 @@ def _correct_begin(i: int, consts: SphConstants, rec: Records, inputs: DfsphInpu
 
 
 @wp.func
+def _correct_term(
+    q: CorrectParticle,
+    j: int,
+    g: wp.vec3,
+    consts: SphConstants,
+    rec: Records,
+    inputs: DfsphInputs,
+    outputs: DfsphOutputs,
+):
+    out = q
+    out.dv -= (consts.mass * (q.k + inputs.kappa[j])) * g
+    return out
+
+
+@wp.func
 def _correct_pair(
     q: CorrectParticle,
     j: int,
@@ -405,10 +435,7 @@ def _correct_pair(
     inputs: DfsphInputs,
     outputs: DfsphOutputs,
 ):
-    out = q
-    g = kernel_grad(consts.kernel, rij, wp.sqrt(r2))
-    out.dv -= (consts.mass * (q.k + inputs.kappa[j])) * g
-    return out
+    return _correct_term(q, j, kernel_grad(consts.kernel, rij, wp.sqrt(r2)), consts, rec, inputs, outputs)
 
 
 @wp.func
@@ -430,6 +457,7 @@ CORRECT = NeighbourPass(
     _correct_pair,
     _correct_finish,
     boundary_sees_fluid_only=True,
+    gradient_pair=_correct_term,
 )
 
 

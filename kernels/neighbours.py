@@ -31,6 +31,7 @@ from warp_sph.kernels.grid import (
     row_cells_closed,
     row_segment,
 )
+from warp_sph.kernels.smoothing import kernel_grad
 
 wp.set_module_options({"enable_backward": False})
 
@@ -153,6 +154,10 @@ class NeighbourPass:
         boundary_sees_fluid_only: The pass's ``pair`` does nothing for a boundary particle i (negative record
             density) and a boundary neighbour j, so the loop skips, for boundary particles, the rows of cells
             that hold no fluid (closed grids; a wall particle away from the water then costs nearly nothing).
+        gradient_pair: ``wp.func (q, j, g, consts, rec, inputs, outputs) -> Particle``, or None: ``pair``'s work
+            where it needs of the pair only the kernel gradient g = grad W(r_ij) [1/m^(d+1)] and a boundary
+            particle's neighbours are fluid. Over a :class:`NeighbourList` the loop then reads the gradient the
+            list recorded instead of the neighbour's position (``pair`` must compute the same g and call it).
     """
 
     name: str
@@ -164,6 +169,7 @@ class NeighbourPass:
     radius: object = None
     block_dim: int | None = None
     boundary_sees_fluid_only: bool = False
+    gradient_pair: object = None
 
 
 @functools.cache
@@ -334,11 +340,14 @@ class NeighbourList:
     count: (n,) neighbours of each particle within the list's radius, itself included (cell order).
     index: (n, width) their indices into the cell-ordered arrays, in the cell loop's order.
     most: (1,) the largest count (atomic max): above ``width`` the list overflowed and must be built wider.
+    g: (n, width) the kernel gradient grad W(r_ij) [1/m^(d+1)] of each listed pair at the records' positions
+        (a pass with a ``gradient_pair`` reads it: on the CPU that halves the cost of a pair).
     """
 
     count: wp.array[int]
     index: wp.array2d[int]
     most: wp.array[int]
+    g: wp.array2d[wp.vec3]
 
 
 @wp.func
@@ -358,6 +367,7 @@ def _record_pair(
         return out  # a boundary particle lists its fluid neighbours only
     if q.n < outputs.index.shape[1]:
         outputs.index[q.i, q.n] = j  # each thread owns its row
+        outputs.g[q.i, q.n] = kernel_grad(consts.kernel, rij, wp.sqrt(r2))  # as the passes' pair computes it
     out.n = q.n + 1
     return out
 
@@ -393,9 +403,14 @@ def listed_kernel(spec: NeighbourPass, periodic: bool):
     :class:`NeighbourList` holds (built by RECORD_NEIGHBOURS with a radius no smaller than the pass's cut-off,
     from the same records; the pass must keep ``boundary_sees_fluid_only``'s contract): no cell ranges and no
     candidates beyond the cut-off, so a pass costs its pairs alone. ``periodic`` adds the nearest image, as in
-    :func:`neighbour_kernel`."""
+    :func:`neighbour_kernel`. A pass with a ``gradient_pair`` (cut-off: the support, the list's radius) reads
+    each pair's recorded kernel gradient instead of the neighbour's position."""
     begin, pair, finish, radius = spec.begin, spec.pair, spec.finish, spec.radius
+    gradient_pair = spec.gradient_pair
+    by_gradient = gradient_pair is not None
     support_cut = radius is None
+    if by_gradient and not support_cut:
+        raise ValueError(f"{spec.name}: a gradient_pair pass reads the list's pairs, so its cut-off is the support")
     inputs_t, outputs_t = spec.inputs, spec.outputs
 
     def listed_loop(
@@ -408,7 +423,11 @@ def listed_kernel(spec: NeighbourPass, periodic: bool):
     ):
         i = wp.tid()
         q = begin(i, consts, rec, inputs)
-        if q.active:
+        if wp.static(by_gradient):
+            if q.active:
+                for k in range(wp.min(neighbours.count[i], neighbours.index.shape[1])):
+                    q = gradient_pair(q, neighbours.index[i, k], neighbours.g[i, k], consts, rec, inputs, outputs)
+        elif q.active:
             xi = q.x
             if wp.static(support_cut):
                 r_cut = consts.kernel.support

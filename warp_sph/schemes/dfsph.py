@@ -216,7 +216,7 @@ class Dfsph(Scheme):
     def nbytes(self) -> int:
         """Device memory of the scratch (records, per-particle solver arrays, by-id arrays, cell list) [bytes]."""
         n, n_model = self.n, self.model.n
-        listed = self.neighbours.index.shape[1] * n * 4 + n * 4 if self.listed else 0
+        listed = self.neighbours.index.shape[1] * n * (4 + 12) + n * 4 if self.listed else 0
         return self.sorted.nbytes + n * (4 * 5 + 12 * 2 + 4) + n_model * 12 + self.cells.nbytes + listed
 
     def set_active(self, n_active: int):
@@ -399,6 +399,7 @@ class Dfsph(Scheme):
         nb.count = wp.zeros(self.n, dtype=int, device=self.device)
         nb.index = wp.zeros((self.n, width), dtype=int, device=self.device)
         nb.most = wp.zeros(1, dtype=int, device=self.device)
+        nb.g = wp.zeros((self.n, width), dtype=wp.vec3, device=self.device)
         return nb
 
     def _record_neighbours(self):
