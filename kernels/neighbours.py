@@ -338,16 +338,24 @@ LIST_NEIGHBOURS = NeighbourPass(
 class NeighbourList:
     """Attributes:
     count: (n,) neighbours of each particle within the list's radius, itself included (cell order).
-    index: (n, width) their indices into the cell-ordered arrays, in the cell loop's order.
+    index: (n * width,) their indices into the cell-ordered arrays, in the cell loop's order: particle i's k-th
+        neighbour at ``i * stride_i + k * stride_k``. Row by row on the CPU (a thread walks its own row), column
+        by column on the GPU (a warp's threads read neighbouring words): measured on the CPU, the columns made a
+        listed pass 2x slower.
+    g: (n * width,) the kernel gradient grad W(r_ij) [1/m^(d+1)] of each listed pair at the records' positions,
+        laid out as ``index`` (a pass with a ``gradient_pair`` reads it: on the CPU that halves a pair's cost).
     most: (1,) the largest count (atomic max): above ``width`` the list overflowed and must be built wider.
-    g: (n, width) the kernel gradient grad W(r_ij) [1/m^(d+1)] of each listed pair at the records' positions
-        (a pass with a ``gradient_pair`` reads it: on the CPU that halves the cost of a pair).
+    width: Neighbours a particle can hold.
+    stride_i, stride_k: The layout (see ``index``).
     """
 
     count: wp.array[int]
-    index: wp.array2d[int]
+    index: wp.array[int]
+    g: wp.array[wp.vec3]
     most: wp.array[int]
-    g: wp.array2d[wp.vec3]
+    width: int
+    stride_i: int
+    stride_k: int
 
 
 @wp.func
@@ -365,9 +373,10 @@ def _record_pair(
     out = q
     if q.wall and aj[3] < 0.0:
         return out  # a boundary particle lists its fluid neighbours only
-    if q.n < outputs.index.shape[1]:
-        outputs.index[q.i, q.n] = j  # each thread owns its row
-        outputs.g[q.i, q.n] = kernel_grad(consts.kernel, rij, wp.sqrt(r2))  # as the passes' pair computes it
+    if q.n < outputs.width:
+        at = q.i * outputs.stride_i + q.n * outputs.stride_k  # each thread owns its particle's slots
+        outputs.index[at] = j
+        outputs.g[at] = kernel_grad(consts.kernel, rij, wp.sqrt(r2))  # as the passes' pair computes it
     out.n = q.n + 1
     return out
 
@@ -397,8 +406,38 @@ RECORD_NEIGHBOURS = NeighbourPass(
 )
 
 
+def list_columns(device) -> bool:
+    """Whether a :class:`NeighbourList` on ``device`` is laid out column by column (the GPU) or row by row."""
+    return wp.get_device(device).is_cuda
+
+
+def list_strides(device, n: int, width: int) -> tuple:
+    """``(stride_i, stride_k)`` of a :class:`NeighbourList` of ``n`` particles and ``width`` on ``device``."""
+    return (1, n) if list_columns(device) else (width, 1)
+
+
+@wp.func
+def _row_first(i: int, neighbours: NeighbourList):
+    return i * neighbours.width
+
+
+@wp.func
+def _row_stride(neighbours: NeighbourList):
+    return 1  # a constant: the compiler walks the row as an array
+
+
+@wp.func
+def _column_first(i: int, neighbours: NeighbourList):
+    return i
+
+
+@wp.func
+def _column_stride(neighbours: NeighbourList):
+    return neighbours.stride_k
+
+
 @functools.cache
-def listed_kernel(spec: NeighbourPass, periodic: bool):
+def listed_kernel(spec: NeighbourPass, periodic: bool, columns: bool = False):
     """The kernel ``(grid, neighbours, consts, rec, inputs, outputs)`` that runs ``spec`` over the neighbours a
     :class:`NeighbourList` holds (built by RECORD_NEIGHBOURS with a radius no smaller than the pass's cut-off,
     from the same records; the pass must keep ``boundary_sees_fluid_only``'s contract): no cell ranges and no
@@ -408,6 +447,9 @@ def listed_kernel(spec: NeighbourPass, periodic: bool):
     begin, pair, finish, radius = spec.begin, spec.pair, spec.finish, spec.radius
     gradient_pair = spec.gradient_pair
     by_gradient = gradient_pair is not None
+    # The list's layout is fixed at compile time (RECORD_NEIGHBOURS writes by the strides): a constant row
+    # stride let the CPU's listed pass run 12 % faster than by the runtime strides.
+    first, stride = (_column_first, _column_stride) if columns else (_row_first, _row_stride)
     support_cut = radius is None
     if by_gradient and not support_cut:
         raise ValueError(f"{spec.name}: a gradient_pair pass reads the list's pairs, so its cut-off is the support")
@@ -425,8 +467,10 @@ def listed_kernel(spec: NeighbourPass, periodic: bool):
         q = begin(i, consts, rec, inputs)
         if wp.static(by_gradient):
             if q.active:
-                for k in range(wp.min(neighbours.count[i], neighbours.index.shape[1])):
-                    q = gradient_pair(q, neighbours.index[i, k], neighbours.g[i, k], consts, rec, inputs, outputs)
+                at = first(i, neighbours)
+                for _k in range(wp.min(neighbours.count[i], neighbours.width)):
+                    q = gradient_pair(q, neighbours.index[at], neighbours.g[at], consts, rec, inputs, outputs)
+                    at += stride(neighbours)
         elif q.active:
             xi = q.x
             if wp.static(support_cut):
@@ -434,8 +478,10 @@ def listed_kernel(spec: NeighbourPass, periodic: bool):
             else:
                 r_cut = radius(consts, inputs)
             cut2 = r_cut * r_cut
-            for k in range(wp.min(neighbours.count[i], neighbours.index.shape[1])):
-                j = neighbours.index[i, k]
+            at = first(i, neighbours)
+            for _k in range(wp.min(neighbours.count[i], neighbours.width)):
+                j = neighbours.index[at]
+                at += stride(neighbours)
                 aj = rec.x_rho[j]
                 rij = xi - xyz(aj)
                 if wp.static(periodic):
@@ -446,13 +492,13 @@ def listed_kernel(spec: NeighbourPass, periodic: bool):
                 q = pair(q, j, aj, rij, r2, consts, rec, inputs, outputs)
         finish(i, q, consts, rec, inputs, outputs)
 
-    name = spec.name + "_listed" + ("_periodic" if periodic else "")
+    name = spec.name + "_listed" + ("_periodic" if periodic else "") + ("_columns" if columns else "")
     return wp.kernel(listed_loop, name=name, module="unique", enable_backward=False)
 
 
 def launch_listed(spec: NeighbourPass, cells, neighbours, consts, rec, inputs, outputs, device):
     """Runs ``spec`` over every binned particle of ``cells`` by the :class:`NeighbourList` ``neighbours``."""
-    kernel = listed_kernel(spec, bool(cells.grid.periodic))
+    kernel = listed_kernel(spec, bool(cells.grid.periodic), list_columns(device))
     wp.launch(
         kernel,
         cells.n_active,

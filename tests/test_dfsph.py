@@ -296,7 +296,7 @@ def test_listed_passes_match_the_cell_loop(device, case, monkeypatch):
         for key in ("position", "velocity"):
             np.testing.assert_array_equal(listed.fluid()[key], cells.fluid()[key])
     nb = listed.scheme.neighbours
-    width = nb.index.shape[1]
+    width = nb.width
     count = nb.count.numpy()[: listed.scheme.n_active]
     assert count.max() == width  # rebuilt to the most crowded particle's count (slack 0.2 < 1)
     if case == "dam_break_2d":

@@ -216,7 +216,7 @@ class Dfsph(Scheme):
     def nbytes(self) -> int:
         """Device memory of the scratch (records, per-particle solver arrays, by-id arrays, cell list) [bytes]."""
         n, n_model = self.n, self.model.n
-        listed = self.neighbours.index.shape[1] * n * (4 + 12) + n * 4 if self.listed else 0
+        listed = self.neighbours.width * n * (4 + 12) + n * 4 if self.listed else 0
         return self.sorted.nbytes + n * (4 * 5 + 12 * 2 + 4) + n_model * 12 + self.cells.nbytes + listed
 
     def set_active(self, n_active: int):
@@ -397,9 +397,11 @@ class Dfsph(Scheme):
     def _new_list(self, width: int) -> kn.NeighbourList:
         nb = kn.NeighbourList()
         nb.count = wp.zeros(self.n, dtype=int, device=self.device)
-        nb.index = wp.zeros((self.n, width), dtype=int, device=self.device)
+        nb.index = wp.zeros(self.n * width, dtype=int, device=self.device)
+        nb.g = wp.zeros(self.n * width, dtype=wp.vec3, device=self.device)
         nb.most = wp.zeros(1, dtype=int, device=self.device)
-        nb.g = wp.zeros((self.n, width), dtype=wp.vec3, device=self.device)
+        nb.width = width
+        nb.stride_i, nb.stride_k = kn.list_strides(self.device, self.n, width)
         return nb
 
     def _record_neighbours(self):
@@ -419,7 +421,7 @@ class Dfsph(Scheme):
                 self.device,
             )
             most = int(nb.most.numpy()[0])
-            if most <= nb.index.shape[1]:
+            if most <= nb.width:
                 return
             self.neighbours = self._new_list(max(most, int(math.ceil(LIST_SLACK * most))))
 
