@@ -447,8 +447,8 @@ def listed_kernel(spec: NeighbourPass, periodic: bool, columns: bool = False):
     begin, pair, finish, radius = spec.begin, spec.pair, spec.finish, spec.radius
     gradient_pair = spec.gradient_pair
     by_gradient = gradient_pair is not None
-    # The list's layout is fixed at compile time (RECORD_NEIGHBOURS writes by the strides): a constant row
-    # stride let the CPU's listed pass run 12 % faster than by the runtime strides.
+    # The list's layout is fixed at compile time (RECORD_NEIGHBOURS writes by the strides), so the CPU's row walk
+    # has a constant stride (by the runtime strides a 3D solve step measured 108 against 95 ms, within noise).
     first, stride = (_column_first, _column_stride) if columns else (_row_first, _row_stride)
     support_cut = radius is None
     if by_gradient and not support_cut:
