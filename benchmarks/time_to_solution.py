@@ -3,14 +3,15 @@
     python benchmarks/time_to_solution.py [--cases dam_break_2d dam_break_3d] [--device cpu] [--T 2.0]
                                           [--resolution-2d 40] [--dp-3d 0.04] [--json FILE]
 
-Each case runs the shipped scene twice, once per scheme (DFSPH with its defaults; the scene's solver keys are
-those of WCSPH and are not read by DFSPH), to T = t sqrt(2 g / a) (a: the column's width), and prints wall-s per
-simulated second, steps, the mean dt, DFSPH's iterations per step and mean density error, and the surge front
-at T against its reference: in 2D Koshizuka & Oka's (1996) incompressible MPS computation (``warp_sph/data``),
-in 3D (SPHERIC Test 2, no front was measured) the WCSPH run's front. Targets (the DFSPH issue): DFSPH at least
-5x less wall time per simulated second than WCSPH at the same front accuracy, and on the CPU within 1.5x of
-SPlisHSPlasH's DFSPH at 1.3 ms of wall time per simulated second per fluid particle (one thread, its own dam
-break of 59.3 k fluid particles, on this project's 2-core machine kind), printed beside it as the baseline.
+Each case runs the shipped scene twice, once per scheme (DFSPH with its defaults; the scene's solver keys are those
+of WCSPH and are not read by DFSPH), to T = t sqrt(2 g / a) (a: the column's width), and prints wall-s per
+simulated second (after the first step, which compiles the kernels on a cold cache), steps, the mean dt, DFSPH's
+iterations per step and mean density error, and the surge front at T against its reference: in 2D Koshizuka & Oka's
+(1996) incompressible MPS computation (``warp_sph/data``), in 3D (SPHERIC Test 2, no front was measured) the WCSPH
+run's front. Targets (the DFSPH issue): DFSPH at least 5x less wall time per simulated second than WCSPH at the
+same front accuracy, and on the CPU within 1.5x of SPlisHSPlasH's DFSPH at 1.3 ms of wall time per simulated second
+per fluid particle (one thread, its own dam break of 59.3 k fluid particles, on this project's 2-core machine
+kind), printed beside it as the baseline.
 """
 
 import argparse
@@ -53,9 +54,14 @@ def run(case, scheme, device, big_t, resolution_2d, dp_3d, lists=None):
     scene.output.formats = []
     sim = Simulation(scene, device=device)
     t_end = big_t / math.sqrt(2 * G / a)
+    # The first step compiles the scheme's kernels where the cache is cold (the first scheme run would also
+    # compile the shared ones): it is left out of the clock, and the rates count from after it.
+    sim.step()
+    t0, steps0 = sim.time, sim.steps
     start = time.perf_counter()
     sim.advance_to(t_end)
     wall = time.perf_counter() - start
+    simulated, steps = sim.time - t0, sim.steps - steps0
     stats = sim.scheme.stats()
     dfsph.LIST_DEVICES = default
     return {
@@ -63,12 +69,12 @@ def run(case, scheme, device, big_t, resolution_2d, dp_3d, lists=None):
         "scheme": scheme + {None: "", True: " (lists)", False: " (cells)"}[lists],
         "fluid": sim.n_fluid,
         "boundary": sim.n_boundary,
-        "simulated_s": sim.time,
-        "steps": sim.steps,
-        "mean_dt_s": sim.time / sim.steps,
+        "simulated_s": simulated,
+        "steps": steps,
+        "mean_dt_s": simulated / steps,
         "wall_s": wall,
-        "wall_per_sim_s": wall / sim.time,
-        "ms_per_sim_s_per_fluid_particle": 1e3 * wall / sim.time / sim.n_fluid,
+        "wall_per_sim_s": wall / simulated,
+        "ms_per_sim_s_per_fluid_particle": 1e3 * wall / simulated / sim.n_fluid,
         "iterations": stats.get("mean_iterations"),
         "divergence_iterations": stats.get("mean_divergence_iterations"),
         "mean_density_error": stats.get("mean_density_error"),
