@@ -406,38 +406,15 @@ RECORD_NEIGHBOURS = NeighbourPass(
 )
 
 
-def list_columns(device) -> bool:
-    """Whether a :class:`NeighbourList` on ``device`` is laid out column by column (the GPU) or row by row."""
-    return wp.get_device(device).is_cuda
-
-
 def list_strides(device, n: int, width: int) -> tuple:
-    """``(stride_i, stride_k)`` of a :class:`NeighbourList` of ``n`` particles and ``width`` on ``device``."""
-    return (1, n) if list_columns(device) else (width, 1)
-
-
-@wp.func
-def _row_first(i: int, neighbours: NeighbourList):
-    return i * neighbours.width
-
-
-@wp.func
-def _row_stride(neighbours: NeighbourList):
-    return 1  # a constant: the compiler walks the row as an array
-
-
-@wp.func
-def _column_first(i: int, neighbours: NeighbourList):
-    return i
-
-
-@wp.func
-def _column_stride(neighbours: NeighbourList):
-    return neighbours.stride_k
+    """``(stride_i, stride_k)`` of a :class:`NeighbourList` of ``n`` particles and ``width`` on ``device``: column by
+    column on the GPU, row by row elsewhere. The loops read the strides at run time (on the CPU a 3D solve step
+    measured 108 against 95 ms with a compile-time row stride, within the run-to-run noise)."""
+    return (1, n) if wp.get_device(device).is_cuda else (width, 1)
 
 
 @functools.cache
-def listed_kernel(spec: NeighbourPass, periodic: bool, columns: bool = False):
+def listed_kernel(spec: NeighbourPass, periodic: bool):
     """The kernel ``(grid, neighbours, consts, rec, inputs, outputs)`` that runs ``spec`` over the neighbours a
     :class:`NeighbourList` holds (built by RECORD_NEIGHBOURS with a radius no smaller than the pass's cut-off,
     from the same records; the pass must keep ``boundary_sees_fluid_only``'s contract): no cell ranges and no
@@ -447,9 +424,6 @@ def listed_kernel(spec: NeighbourPass, periodic: bool, columns: bool = False):
     begin, pair, finish, radius = spec.begin, spec.pair, spec.finish, spec.radius
     gradient_pair = spec.gradient_pair
     by_gradient = gradient_pair is not None
-    # The list's layout is fixed at compile time (RECORD_NEIGHBOURS writes by the strides), so the CPU's row walk
-    # has a constant stride (by the runtime strides a 3D solve step measured 108 against 95 ms, within noise).
-    first, stride = (_column_first, _column_stride) if columns else (_row_first, _row_stride)
     support_cut = radius is None
     if by_gradient and not support_cut:
         raise ValueError(f"{spec.name}: a gradient_pair pass reads the list's pairs, so its cut-off is the support")
@@ -467,10 +441,10 @@ def listed_kernel(spec: NeighbourPass, periodic: bool, columns: bool = False):
         q = begin(i, consts, rec, inputs)
         if wp.static(by_gradient):
             if q.active:
-                at = first(i, neighbours)
+                at = i * neighbours.stride_i
                 for _k in range(wp.min(neighbours.count[i], neighbours.width)):
                     q = gradient_pair(q, neighbours.index[at], neighbours.g[at], consts, rec, inputs, outputs)
-                    at += stride(neighbours)
+                    at += neighbours.stride_k
         elif q.active:
             xi = q.x
             if wp.static(support_cut):
@@ -478,10 +452,10 @@ def listed_kernel(spec: NeighbourPass, periodic: bool, columns: bool = False):
             else:
                 r_cut = radius(consts, inputs)
             cut2 = r_cut * r_cut
-            at = first(i, neighbours)
+            at = i * neighbours.stride_i
             for _k in range(wp.min(neighbours.count[i], neighbours.width)):
                 j = neighbours.index[at]
-                at += stride(neighbours)
+                at += neighbours.stride_k
                 aj = rec.x_rho[j]
                 rij = xi - xyz(aj)
                 if wp.static(periodic):
@@ -492,13 +466,13 @@ def listed_kernel(spec: NeighbourPass, periodic: bool, columns: bool = False):
                 q = pair(q, j, aj, rij, r2, consts, rec, inputs, outputs)
         finish(i, q, consts, rec, inputs, outputs)
 
-    name = spec.name + "_listed" + ("_periodic" if periodic else "") + ("_columns" if columns else "")
+    name = spec.name + "_listed" + ("_periodic" if periodic else "")
     return wp.kernel(listed_loop, name=name, module="unique", enable_backward=False)
 
 
 def launch_listed(spec: NeighbourPass, cells, neighbours, consts, rec, inputs, outputs, device):
     """Runs ``spec`` over every binned particle of ``cells`` by the :class:`NeighbourList` ``neighbours``."""
-    kernel = listed_kernel(spec, bool(cells.grid.periodic), list_columns(device))
+    kernel = listed_kernel(spec, bool(cells.grid.periodic))
     wp.launch(
         kernel,
         cells.n_active,
