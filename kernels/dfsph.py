@@ -21,7 +21,10 @@ of its density from the wall particles around it, fixed, ``WALL_DENSITY``):
     velocity update    v_i -= dt sum_j m (k_i + k_j) grad W_ij  (fluid i only)
 The velocity update is then minus the transpose of the density-change operator, so each solver is a
 symmetric positive semi-definite system A k = e, and alpha is its Jacobi diagonal; omega relaxes the sweeps
-(``DfsphInputs.omega``, set per scene from the system's largest eigenvalue, ``warp_sph.schemes.dfsph``). A
+(``DfsphInputs.omega``, set per scene from the system's largest eigenvalue, ``warp_sph.schemes.dfsph``), and
+Chebyshev's semi-iteration accelerates them (``_step``: each sweep's k also carries a multiple of the last
+sweep's, with coefficients from the sweep's index and the eigenvalue interval; no inner product, so no
+reduction beyond the convergence test's). A
 wall particle barely reached by fluid has a small diagonal and would take a huge step; ``wall_coupling`` (a
 fraction of a fluid particle's diagonal in a full lattice) bounds it. The sum of k over a step is kept
 non-negative (projected Jacobi): a negative error takes back pressure applied earlier (the warm start's
@@ -84,6 +87,11 @@ class DfsphInputs:
         dt: the step [s].
         accumulate: 1: the velocity pass adds the k it applies to ``DfsphOutputs.kappa_sum`` (0: warm start).
         omega: the Jacobi relaxation (set by ``warp_sph.schemes.dfsph.Dfsph.prepare`` from lambda_max).
+        chebyshev: 1: the error pass takes Chebyshev's steps on the eigenvalue interval theta -/+ delta of D^-1 A
+            instead of omega's (``_step_size``); 0: omega's.
+        cheb_theta, cheb_delta: the interval's centre and half-width (of D^-1 A at dt = 1).
+        cheb_mu: acosh(theta / delta).
+        iterations: (2,) int: corrections applied so far per solver (``converge``), the Chebyshev step's index.
         enclosed: 1 where every axis is periodic (no free surface can form): the stiffness is not projected to
             k >= 0 (pressure is then defined up to a constant, and negative k is a pressure below the mean), and the
             density error is taken from the mean density ``rho_sum / n_fluid`` instead of rho0 (the sum of
@@ -110,6 +118,11 @@ class DfsphInputs:
     dt: float
     accumulate: int
     omega: float
+    chebyshev: int
+    cheb_theta: float
+    cheb_delta: float
+    cheb_mu: float
+    iterations: wp.array[int]
     enclosed: int
     rho_sum: wp.array[float]
     n_fluid: float
@@ -311,6 +324,26 @@ def _solving(inputs: DfsphInputs):
 
 
 @wp.func
+def _step(inputs: DfsphInputs, z: float, k_last: float):
+    """The stiffness of this sweep from the Jacobi-scaled residual z = D^-1 e and the last sweep's k: omega z, or
+    Chebyshev's semi-iteration (Saad, Iterative Methods for Sparse Linear Systems, 2003, Alg. 12.1)
+        d_0 = z_0 / theta,   d_n = rho_n rho_(n-1) d_(n-1) + 2 rho_n / delta z_n,
+        rho_n = T_n(s) / T_(n+1)(s) = 1 / (cosh mu + sinh mu tanh(n mu)),   s = cosh mu = theta / delta,
+    which reduces every eigencomponent in [theta - delta, theta + delta] by 1 / T_n(s), and any below the
+    interval by less, never more than 1."""
+    if inputs.chebyshev == 0:
+        return inputs.omega * z
+    n = inputs.iterations[inputs.solver]
+    if n == 0:
+        return z / inputs.cheb_theta
+    c = inputs.cheb_theta / inputs.cheb_delta
+    sh = wp.sqrt(c * c - 1.0)
+    rho_n = 1.0 / (c + sh * wp.tanh(float(n) * inputs.cheb_mu))
+    rho_last = 1.0 / (c + sh * wp.tanh(float(n - 1) * inputs.cheb_mu))
+    return rho_n * rho_last * k_last + 2.0 * rho_n / inputs.cheb_delta * z
+
+
+@wp.func
 def _error_begin(i: int, consts: SphConstants, rec: Records, inputs: DfsphInputs):
     q = ErrorParticle()
     q.x = xyz(rec.x_rho[i])
@@ -361,7 +394,7 @@ def _error_finish(
         if inputs.density_weight == 0.0 and rho < inputs.divergence_floor:
             rhodot = 0.0  # a particle short of neighbours (free surface, spray) may converge or diverge freely
         e = inputs.density_weight * wp.min(rho - rest, inputs.error_cap) + inputs.dt * rhodot
-        k = inputs.omega * e * inputs.alpha[i] / (inputs.dt * inputs.dt * rho)
+        k = _step(inputs, e * inputs.alpha[i] / (inputs.dt * inputs.dt * rho), inputs.kappa[i])
         # Projected Jacobi: a negative error may take back pressure applied earlier (the warm start's included)
         # but never make the total negative, so a free surface is never pulled and an over-pressure relaxes.
         total = outputs.kappa_sum[i]

@@ -11,7 +11,7 @@ sound speed): dt = cfl dp / max |v|, at most ``solver.dt_max``, the laminar visc
 shifting, SHIFT_STRAIN / max |strain rate|.
 
 The solvers' iterations are Jacobi sweeps of two passes over neighbours (the error and its stiffness, then
-the velocity correction); their mean-error reduction and the convergence test stay on the device (a
+the velocity correction), accelerated by Chebyshev's semi-iteration (CHEBYSHEV_CONDITION); their mean-error reduction and the convergence test stay on the device (a
 one-thread kernel sets a done flag that the following passes obey), and the host reads the flag only after a
 batch of iterations (``min_iterations + 1`` sweeps, then 2, 4, 8, ...): a converged solver's extra sweeps cost a
 launch each, not a round trip per iteration. The equations are in :mod:`warp_sph.kernels.dfsph`.
@@ -49,6 +49,23 @@ FLUID_COUPLING = 0.1
 # it took 17 density iterations per step on the still tank at h = 2 dp against 25 at 0.5, with no other gain).
 POWER_ITERATIONS = 40
 OMEGA_LIMIT_FRACTION = 0.5
+# The sweeps are accelerated by Chebyshev's semi-iteration (kernels.dfsph._step) on the eigenvalues of D^-1 A in
+# [upper / CHEBYSHEV_CONDITION, upper], upper = lambda_max / OMEGA_LIMIT_FRACTION (the relaxed sweep's stability
+# bound, the same margin; its first sweep is the relaxed sweep's). Eigenvalues below the interval (the smooth
+# modes) still fall, more slowly; none grows. 0 turns it off. Measured against the relaxed sweep alone, CPU,
+# 2026-12-21: density iterations per step 25 -> 11 on the still tank at H/20, 84 (many at the cap of 100, the mean
+# error above the tolerance) -> 46 at H/40, 5.2 -> 2.9 on the 3D dam break (dp 0.04 m; step 379 -> 353 ms);
+# Taylor-Green at L/50: max|u|'s decay rate 14-18 % -> 4.0 % off, the kinetic energy's 2.0 -> 0.5 %; SPHERIC Test 2
+# (dp 0.04 m) to 1.5 s, gauges H1-H4 5.1, 1.0, 2.6, 1.2 cm (before 5.4, 1.7, 2.6, 1.3). The still tank's deepest
+# probe (its 0.5 s mean) scatters by +-2 % with any change to the solve, so single runs do not rank its pressure:
+# at density tolerances 4.8e-4 to 5.2e-4 it read 0.2-2.7 % here and 0.6-4.5 % with the relaxed sweep; at H/40
+# 3.5 % against 4.9 %. What it costs: at Taylor-Green's L/20 (solves of 2-4 sweeps) the kinetic energy is 5 %
+# high at 0.1 s (1.2 % with the relaxed sweep). Tried: condition 10 and 5 (more iterations: 16 at H/20, 66 and the
+# cap at H/40); 100 and 1000 (7 and 15 at H/20, but the deepest probe 30-42 % off: the smooth modes, which change
+# the density least, are left wherever the mean tolerance stops them); starting Chebyshev's steps after one or two
+# relaxed sweeps (Taylor-Green's L/20 as without it, but L/50 worse, 22 % and 17 %, and the still tank's probe
+# scattered more, 0.01-8 %).
+CHEBYSHEV_CONDITION = 20.0
 # Fraction of the last step's stiffness each solver starts from. Measured on the still tank (dp = 0.02 m,
 # h = 2 dp, 2 s): 1.0 (the full warm start) loses a particle through the floor at 1.37 s; 0.5 leaves an rms
 # speed of 0.032 m/s in 28 density iterations per step; 0 the same speed in 48.
@@ -189,6 +206,9 @@ class Dfsph(Scheme):
         self._in.wall_coupling = WALL_COUPLING * coupling
         self._in.fluid_coupling = FLUID_COUPLING * coupling
         self._in.omega = 1.0
+        self._in.chebyshev = 0
+        self._in.cheb_theta, self._in.cheb_delta, self._in.cheb_mu = 1.0, 0.5, 1.0
+        self._in.iterations = self.iterations
         self.lambda_max = 1.0
         self._in.accumulate = 1
         # Every axis periodic: no free surface can form (kernels.dfsph: no projection, error from the mean).
@@ -230,6 +250,12 @@ class Dfsph(Scheme):
         self.wall_densities()
         self.lambda_max = self.spectral_radius()
         self._in.omega = OMEGA_LIMIT_FRACTION * 2.0 / self.lambda_max
+        if CHEBYSHEV_CONDITION > 1.0:  # Chebyshev's steps on [upper / condition, upper], upper Jacobi's limit
+            upper = self.lambda_max / OMEGA_LIMIT_FRACTION
+            lower = upper / CHEBYSHEV_CONDITION
+            self._in.chebyshev = 1
+            self._in.cheb_theta, self._in.cheb_delta = 0.5 * (upper + lower), 0.5 * (upper - lower)
+            self._in.cheb_mu = math.acosh(self._in.cheb_theta / self._in.cheb_delta)
         speed2 = np.max(np.sum(state.v.numpy()[: self.n_active] ** 2, axis=1), initial=0.0)
         self.speed2.fill_(float(speed2))
         if self.shifting:  # the first step's strain rate, from the records just sorted (nothing moves)
@@ -440,6 +466,7 @@ class Dfsph(Scheme):
         k[self.n_active :] = 0.0
         unbounded = np.full((2, self.n), 1.0e30, dtype=np.float32)
         self._in.solver, self._in.density_weight, self._in.done, self._in.omega = 0, 0.0, self._never, 1.0
+        self._in.chebyshev = 0
         self._in.divergence_floor = 0.0  # the density solver's operator: every row
         self._out.kappa_sum = self.kappa_sum[0]
         estimate = 0.0
