@@ -1,7 +1,8 @@
 """Time to solution: WCSPH against DFSPH on the same dam break, at the same spacing, on the same device, in one run.
 
     python benchmarks/time_to_solution.py [--cases dam_break_2d dam_break_3d] [--device cpu] [--T 2.0]
-                                          [--resolution-2d 40] [--dp-3d 0.04] [--json FILE]
+                                          [--resolution-2d 40] [--dp-3d 0.04] [--both-loops]
+                                          [--splishsplash-kernel] [--json FILE]
 
 Each case runs the shipped scene twice, once per scheme (DFSPH with its defaults; the scene's solver keys are those
 of WCSPH and are not read by DFSPH), to T = t sqrt(2 g / a) (a: the column's width), and prints wall-s per
@@ -11,7 +12,8 @@ iterations per step and mean density error, and the surge front at T against its
 run's front. Targets (the DFSPH issue): DFSPH at least 5x less wall time per simulated second than WCSPH at the
 same front accuracy, and on the CPU within 1.5x of SPlisHSPlasH's DFSPH at 1.3 ms of wall time per simulated second
 per fluid particle (one thread, its own dam break of 59.3 k fluid particles, on this project's 2-core machine
-kind), printed beside it as the baseline.
+kind), printed beside it as the baseline. ``--splishsplash-kernel`` adds a DFSPH run with SPlisHSPlasH's own kernel
+(cubic spline, support 2 dp), so that comparison is also made at its neighbour count.
 """
 
 import argparse
@@ -35,9 +37,14 @@ def _front(sim, case):
     return float(x.max()) if case == "dam_break_2d" else float(sim.scene.fluid_blocks[0].min[0] - x.min())
 
 
-def run(case, scheme, device, big_t, resolution_2d, dp_3d, lists=None):
+# SPlisHSPlasH's kernel (--splishsplash-kernel): the cubic spline with support 2 dp (h = dp; 33 neighbours in a full
+# 3D lattice against 74 for the project's Wendland C2 at h = 1.3 dp).
+SPLISHSPLASH_KERNEL = ("cubic_spline", 1.0)
+
+
+def run(case, scheme, device, big_t, resolution_2d, dp_3d, lists=None, kernel=None):
     """One run; ``lists`` (DFSPH): True passes over neighbour lists, False over the cells, None the device's
-    default (``warp_sph.schemes.dfsph.LIST_DEVICES``)."""
+    default (``warp_sph.schemes.dfsph.LIST_DEVICES``); ``kernel``: (name, h / dp) instead of the scheme's default."""
     import warp_sph.schemes.dfsph as dfsph
     from warp_sph.references import scene_file
     from warp_sph.scene import load_scene
@@ -51,6 +58,8 @@ def run(case, scheme, device, big_t, resolution_2d, dp_3d, lists=None):
     a = 0.05715 if case == "dam_break_2d" else 1.228
     scene.particle_spacing = a / resolution_2d if case == "dam_break_2d" else dp_3d
     scene.solver.scheme = scheme
+    if kernel is not None:
+        scene.solver.kernel, scene.solver.smoothing_ratio = kernel
     scene.output.formats = []
     sim = Simulation(scene, device=device)
     t_end = big_t / math.sqrt(2 * G / a)
@@ -66,7 +75,9 @@ def run(case, scheme, device, big_t, resolution_2d, dp_3d, lists=None):
     dfsph.LIST_DEVICES = default
     return {
         "case": case,
-        "scheme": scheme + {None: "", True: " (lists)", False: " (cells)"}[lists],
+        "scheme": scheme
+        + {None: "", True: " (lists)", False: " (cells)"}[lists]
+        + ("" if kernel is None else f", {kernel[0]} h = {kernel[1]:g} dp"),
         "fluid": sim.n_fluid,
         "boundary": sim.n_boundary,
         "simulated_s": simulated,
@@ -95,6 +106,11 @@ def main(argv=None):
         action="store_true",
         help="run DFSPH twice, over neighbour lists and over the cells (the baseline of the lists)",
     )
+    p.add_argument(
+        "--splishsplash-kernel",
+        action="store_true",
+        help="also run DFSPH with SPlisHSPlasH's kernel (cubic spline, support 2 dp) for the comparison with it",
+    )
     p.add_argument("--json", help="write the rows here")
     args = p.parse_args(argv)
     import numpy as np
@@ -111,6 +127,9 @@ def main(argv=None):
         pair = {"wcsph": run(case, "wcsph", device, args.T, args.resolution_2d, args.dp_3d)}
         for lists in (True, False) if args.both_loops else (None,):
             r = run(case, "dfsph", device, args.T, args.resolution_2d, args.dp_3d, lists)
+            pair[r["scheme"]] = r
+        if args.splishsplash_kernel:
+            r = run(case, "dfsph", device, args.T, args.resolution_2d, args.dp_3d, kernel=SPLISHSPLASH_KERNEL)
             pair[r["scheme"]] = r
         dfsph = [k for k in pair if k != "wcsph"]
         if case == "dam_break_2d":
