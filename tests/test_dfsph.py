@@ -131,8 +131,8 @@ T_FRONT = np.array([0.93, 1.85, 2.78])  # T = t sqrt(2 g / a)
 
 def test_dam_break_front_matches_wcsph_ci(device):
     """Dam break at a/20, h = 1.3 dp: the surge front Z = z / a of DFSPH against WCSPH at the same spacing, at
-    T = 0.93, 1.85, 2.78. Measured -0.8 %, -1.5 %, +0.8 %; bound 3 %. DFSPH takes 16x fewer steps (281
-    against 4,385 to T = 2.78)."""
+    T = 0.93, 1.85, 2.78. Measured -0.15 %, -0.08 %, -0.7 % (before Chebyshev's sweeps -0.8 %, -1.5 %, +0.8 %);
+    bound 3 %. DFSPH takes 15x fewer steps (283 against 4,385 to T = 2.78)."""
     times = T_FRONT / math.sqrt(2 * G / A)
     z_df, sim_df = _fronts("dfsph", 20, times, device)
     z_wc, sim_wc = _fronts("wcsph", 20, times, device)
@@ -145,9 +145,9 @@ def test_dam_break_front_matches_wcsph_ci(device):
 def test_dam_break_front_against_koshizuka_oka(device):
     """Dam break at a/40 (the shipped spacing), h = 1.3 dp: the DFSPH front against Koshizuka & Oka's (1996) MPS
     computation (an incompressible solver's converged front; ``warp_sph/data``), and against WCSPH at the same
-    spacing, at T = 0.93, 1.85, 2.78. Measured against K&O -1.6 %, -2.2 %, -1.2 %, against WCSPH +0.6 %, -0.4 %,
-    +0.3 % (with the contact pass and the diagonal's floor; before them -1.9, -2.6, -1.8 and +0.2, -0.8, -0.2 %);
-    bound 3 % each (the issue's targets)."""
+    spacing, at T = 0.93, 1.85, 2.78. Measured against K&O -2.1 %, -2.2 %, -2.0 %, against WCSPH +0.05 %, -0.4 %,
+    -0.4 % (with Chebyshev's sweeps; before them -1.6, -2.2, -1.2 and +0.6, -0.4, +0.3 %; before the contact pass
+    and the diagonal's floor -1.9, -2.6, -1.8 and +0.2, -0.8, -0.2 %); bound 3 % each (the issue's targets)."""
     times = T_FRONT / math.sqrt(2 * G / A)
     ko = load_csv("koshizuka_oka_1996_mps_front.csv")
     ref = np.interp(T_FRONT, ko[:, 0], ko[:, 1])
