@@ -16,7 +16,7 @@ from warp_sph import validate
 from warp_sph.references import load_csv, scene_file
 from warp_sph.scene import SceneError, load_scene
 from warp_sph.schemes.dfsph import SHIFT_STRAIN
-from warp_sph.simulation import Simulation
+from warp_sph.simulation import Simulation, SimulationError
 
 A = 0.05715  # Martin & Moyce's column width [m]
 G = 9.81
@@ -156,6 +156,22 @@ def test_dam_break_front_against_koshizuka_oka(device):
     print("dfsph", z_df, "wcsph", z_wc, "K&O", ref)
     assert np.max(np.abs(z_df / ref - 1.0)) < 0.03
     assert np.max(np.abs(z_df / z_wc - 1.0)) < 0.03
+
+
+def test_run_summary_and_blow_up_speak_of_dfsph_not_a_sound_speed():
+    """DFSPH has no sound speed: run.json's summary carries no sound_speed or max_mach (WCSPH's does) but the
+    solver's iterations, and a blow-up names DFSPH's knobs (cfl, dt_max, max_iterations), not c0."""
+    sim = Simulation(_tank(0.05), device="cpu")
+    info = sim.summary()
+    assert "sound_speed" not in info and "max_mach" not in info and "mean_iterations" in info
+    wcsph = load_scene(_set(TINY, "solver", dict(TINY["solver"], scheme="wcsph")))
+    assert {"sound_speed", "max_mach"} <= set(Simulation(wcsph, device="cpu").summary())
+    x = sim.state.x.numpy()
+    x[0] = np.nan
+    sim.state.x.assign(x)
+    with pytest.raises(SimulationError, match=r"blew up .*lower solver\.cfl or solver\.dt_max") as err:
+        sim.check()
+    assert "sound speed" not in str(err.value)
 
 
 def test_time_step_follows_the_fastest_particle():

@@ -342,11 +342,17 @@ class Simulation:
         if bad == 0 and out == 0:
             return
         where = f"at t = {self.time:.6g} s, step {self.steps}"
-        cause = (
-            f"the time step ({self.dt:.3g} s) may be too large for the sound speed c0 = {self.model.c0:.3g} m/s, "
-            "or the scene's velocities exceed what c0 resolves (Mach > 0.1); raise solver.expected_max_speed or "
-            "solver.sound_speed, or lower solver.cfl"
-        )
+        if self.scheme.weakly_compressible:
+            cause = (
+                f"the time step ({self.dt:.3g} s) may be too large for the sound speed c0 = {self.model.c0:.3g} m/s, "
+                "or the scene's velocities exceed what c0 resolves (Mach > 0.1); raise solver.expected_max_speed or "
+                "solver.sound_speed, or lower solver.cfl"
+            )
+        else:  # an incompressible scheme: no sound speed; its step follows the fastest particle
+            cause = (
+                f"the time step ({self.dt:.3g} s) may be too large for the pressure solve; lower solver.cfl or "
+                "solver.dt_max, or raise solver.max_iterations"
+            )
         if bad:
             first = self._nonfinite_ids()[:3] or [first_bad]
             raise SimulationError(
@@ -505,10 +511,10 @@ class Simulation:
             "smoothing_length": m.h,
             "kernel": self.scene.solver.kernel,
             "scheme": self.scene.solver.scheme,
-            "sound_speed": m.c0,
-            "sound_speed_reason": m.c0_reason,
+            # An incompressible scheme has no sound speed (the model's c0 is WCSPH's, unused there).
+            **({"sound_speed": m.c0, "sound_speed_reason": m.c0_reason} if self.scheme.weakly_compressible else {}),
             "max_speed": float(self.max_speed),
-            "max_mach": float(self.max_speed / m.c0),
+            **({"max_mach": float(self.max_speed / m.c0)} if self.scheme.weakly_compressible else {}),
             "escaped": len(self.escaped),
             "steps": int(self.steps),
             "simulated_time": float(self.time),
