@@ -88,7 +88,7 @@ class DfsphInputs:
         accumulate: 1: the velocity pass adds the k it applies to ``DfsphOutputs.kappa_sum`` (0: warm start).
         omega: the Jacobi relaxation (set by ``warp_sph.schemes.dfsph.Dfsph.prepare`` from lambda_max).
         chebyshev: 1: the error pass takes Chebyshev's steps on the eigenvalue interval theta -/+ delta of D^-1 A
-            instead of omega's (``_step_size``); 0: omega's.
+            instead of omega's (``_step``); 0: omega's.
         cheb_theta, cheb_delta: the interval's centre and half-width (of D^-1 A at dt = 1).
         cheb_mu: acosh(theta / delta).
         iterations: (2,) int: corrections applied so far per solver (``converge``), the Chebyshev step's index.

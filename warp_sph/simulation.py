@@ -502,6 +502,8 @@ class Simulation:
     def summary(self) -> dict:
         """Sizes and counters of the run, as written to ``run.json``."""
         m = self.model
+        # An incompressible scheme has no sound speed (the model's c0 is WCSPH's, unused there).
+        acoustic = self.scheme.weakly_compressible
         return {
             "scene": self.scene.name,
             "dimensions": m.dimensions,
@@ -511,10 +513,9 @@ class Simulation:
             "smoothing_length": m.h,
             "kernel": self.scene.solver.kernel,
             "scheme": self.scene.solver.scheme,
-            # An incompressible scheme has no sound speed (the model's c0 is WCSPH's, unused there).
-            **({"sound_speed": m.c0, "sound_speed_reason": m.c0_reason} if self.scheme.weakly_compressible else {}),
+            **({"sound_speed": m.c0, "sound_speed_reason": m.c0_reason} if acoustic else {}),
             "max_speed": float(self.max_speed),
-            **({"max_mach": float(self.max_speed / m.c0)} if self.scheme.weakly_compressible else {}),
+            **({"max_mach": float(self.max_speed / m.c0)} if acoustic else {}),
             "escaped": len(self.escaped),
             "steps": int(self.steps),
             "simulated_time": float(self.time),
