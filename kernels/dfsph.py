@@ -64,6 +64,9 @@ wp.set_module_options({"enable_backward": False})
 # Indices into the solver counters (``DfsphInputs.solver`` picks one).
 DENSITY_SOLVER = wp.constant(0)
 DIVERGENCE_SOLVER = wp.constant(1)
+# The fixed point of the enclosed flow's density sum (DfsphInputs.rho_sum): 2^-20 kg/m^3, below float32's
+# resolution of a density near 1000 kg/m^3 (2^-14), and room for 8e9 particles at 1000 kg/m^3 in an int64.
+RHO_SUM_SCALE = wp.constant(1048576.0)
 
 
 @wp.struct
@@ -96,7 +99,9 @@ class DfsphInputs:
             k >= 0 (pressure is then defined up to a constant, and negative k is a pressure below the mean), and the
             density error is taken from the mean density ``rho_sum / n_fluid`` instead of rho0 (the sum of
             rho - rho0 over a periodic box is set by the particles' disorder and no velocity can change it).
-        rho_sum: (1,) sum of the owned fluid particles' densities [kg/m^3] (density pass; read when enclosed).
+        rho_sum: (1,) int64: sum of the owned fluid particles' densities in units of 1 / RHO_SUM_SCALE kg/m^3
+            (density pass; read when enclosed). Integers, because an integer sum is the same in any order: a
+            float sum's atomics would make a GPU run's mean, and so every step after, differ from run to run.
         n_fluid: the number of active fluid particles (the mean's divisor).
         contact: the distance [m] below which a fluid particle may not approach a wall particle (``CONTACT``).
         divergence_floor: the divergence solver leaves alone particles whose density is below this [kg/m^3].
@@ -124,7 +129,7 @@ class DfsphInputs:
     cheb_mu: float
     iterations: wp.array[int]
     enclosed: int
-    rho_sum: wp.array[float]
+    rho_sum: wp.array[wp.int64]
     n_fluid: float
     contact: float
     error_cap: float
@@ -291,7 +296,7 @@ def _factor_finish(
     outputs.rho[i] = wp.max(q.rho, 1.0e-6 * consts.rho0)
     outputs.alpha[i] = a
     if inputs.enclosed != 0 and q.fluid and owns(consts, q.x):
-        wp.atomic_add(inputs.rho_sum, 0, q.rho)
+        wp.atomic_add(inputs.rho_sum, 0, wp.int64(q.rho * RHO_SUM_SCALE))
 
 
 FACTOR = NeighbourPass(
@@ -389,7 +394,7 @@ def _error_finish(
         rho = inputs.rho[i]
         rest = consts.rho0
         if inputs.enclosed != 0:
-            rest = inputs.rho_sum[0] / wp.max(inputs.n_fluid, 1.0)
+            rest = float(wp.float64(inputs.rho_sum[0]) / wp.float64(RHO_SUM_SCALE)) / wp.max(inputs.n_fluid, 1.0)
         rhodot = q.rhodot
         if inputs.density_weight == 0.0 and rho < inputs.divergence_floor:
             rhodot = 0.0  # a particle short of neighbours (free surface, spray) may converge or diverge freely

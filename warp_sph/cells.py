@@ -140,6 +140,10 @@ class CellList:
         self._values = self._sort_buffer[2 * n : 4 * n]
         self._count = wp.zeros(n_cells + 1, dtype=int, device=device)
         self.cell_start = wp.zeros(n_cells + 1, dtype=int, device=device)
+        # The prefix scans' temporary storage, held here so that a build allocates nothing: a scan that allocated
+        # its own could not run inside a CUDA graph's conditional body (the device clock's captured step loop).
+        scan_bytes = wp.utils.array_scan_temp_storage_size(n_cells + 1, int, device)
+        self._scan_temp = wp.empty(max(scan_bytes, 1), dtype=wp.uint8, device=device)
         # The exclusive prefix count of fluid per cell; it reuses the count buffer, free once cell_start is
         # scanned from it (no memory of its own).
         self.fluid_start = self._count
@@ -177,7 +181,7 @@ class CellList:
                 device=self.device,
             )
         wp.utils.radix_sort_pairs(self._keys, self._values, self.n_active, end_bit=self._end_bit)
-        wp.utils.array_scan(self._count, self.cell_start, inclusive=False)
+        wp.utils.array_scan(self._count, self.cell_start, inclusive=False, temp_storage=self._scan_temp)
         if ids is None:
             wp.copy(self.fluid_start, self.cell_start)  # every particle counts as fluid: nothing is skipped
             return
@@ -189,7 +193,7 @@ class CellList:
             outputs=[self._count],
             device=self.device,
         )
-        wp.utils.array_scan(self._count, self.fluid_start, inclusive=False)  # in place
+        wp.utils.array_scan(self._count, self.fluid_start, inclusive=False, temp_storage=self._scan_temp)  # in place
 
     def scratch(self, dtype, length: int, offset: int = 0) -> wp.array:
         """A ``length``-element array of ``dtype`` over the sort buffer, from byte ``offset`` (16 n bytes in

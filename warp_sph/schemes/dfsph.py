@@ -215,7 +215,7 @@ class Dfsph(Scheme):
         # Every axis periodic: no free surface can form (kernels.dfsph: no projection, error from the mean).
         self.enclosed = bool(np.all(np.asarray(period)[:d] > 0.0))
         self._in.enclosed = int(self.enclosed)
-        self.rho_sum = wp.zeros(1, dtype=float, device=dev)
+        self.rho_sum = wp.zeros(1, dtype=wp.int64, device=dev)
         self._in.rho_sum = self.rho_sum
         self._in.n_fluid = float(model.n_fluid)
         self._in.contact = CONTACT_FACTOR * 0.5 * math.sqrt(model.dimensions) * model.dp
