@@ -77,4 +77,9 @@ def test_device_clock_applies_only_where_a_step_needs_nothing_from_the_host():
     assert DeviceClock.applies(_sim("dam_break_2d", "cpu", True))
     moving = _sim("wavemaker_2d", "cpu", True)  # a moving piston and a damping zone: they read the host's time
     assert not DeviceClock.applies(moving) and not moving._use_device_clock()
-    assert not _sim("dam_break_2d", "cpu", False)._use_device_clock()  # off by default
+    assert not _sim("dam_break_2d", "cpu", False)._use_device_clock()
+
+
+def test_device_clock_is_on_by_default_on_a_gpu_only(device):
+    sim = Simulation(load_scene(scene_file("dam_break_2d")), device=device)
+    assert sim.device_clock == sim.device.is_cuda

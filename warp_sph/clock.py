@@ -7,8 +7,10 @@ captured once into a CUDA graph with a conditional node, and replayed for every 
 its target. The host reads the clock once per frame. On the CPU the same loop runs directly (it reads its
 condition from host memory), which is how the tests check that the two paths give the same run bit for bit.
 
-It is off by default (``Simulation.device_clock = True`` turns it on) until the captured loop has been checked
-on a GPU against the host loop (``pytest -k cuda tests/test_clock.py``). It applies where a step needs nothing
+It is on by default on a GPU (``Simulation.device_clock``; the captured loop is checked there against the host
+loop, bit for bit, by ``pytest -k cuda tests/test_clock.py``) and off on the CPU, where ``device_clock = True``
+runs it uncaptured. A step allocates nothing (the cell sort's scans use storage the grid holds), which a
+conditional body requires. It applies where a step needs nothing
 from the host: one process (no exchange between ranks), no moving walls
 and no damping zones (both take the time from the host), a scheme with device-side step inputs (``dt_step``,
 ``step_count``) and no stage timer. Escaped particles are removed and blow-ups reported at the frame (and probe

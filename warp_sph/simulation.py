@@ -111,7 +111,9 @@ class Simulation:
         self.scheme.prepare(self.state)
         self.dt = self._stable_dt()
         self.wall_time = 0.0
-        self.device_clock = False  # advance_to on the device clock (warp_sph.clock), where it applies
+        # advance_to on the device clock (warp_sph.clock) where it applies: on by default on a GPU, where it runs
+        # as one CUDA graph per frame; off on the CPU, where the same loop gains nothing and checks less often.
+        self.device_clock = self.device.is_cuda
         self._clock = None
         self.resumed_frame = None
         self.escaped = []  # (time, id, x, v, rho) of each fluid particle removed for leaving the domain
@@ -272,8 +274,9 @@ class Simulation:
 
     def _use_device_clock(self) -> bool:
         """Whether :meth:`advance_to` runs on the device clock: where :attr:`device_clock` is True and the step
-        needs nothing from the host (``DeviceClock.applies``). Off by default until the captured loop has been
-        checked on a GPU (``tests/test_clock.py`` under ``-k cuda``); on the CPU it runs uncaptured."""
+        needs nothing from the host (``DeviceClock.applies``). On by default on a GPU (checked there against the
+        host loop bit for bit: ``tests/test_clock.py`` under ``-k cuda``); on the CPU, where it runs uncaptured,
+        only when asked."""
         from warp_sph.clock import DeviceClock
 
         if not self.device_clock or not DeviceClock.applies(self):
