@@ -85,8 +85,10 @@ DIVERGENCE_FLOOR = 0.9
 # about 16 times, so on these devices it records them once per step and each pass then visits its pairs alone
 # instead of every candidate of the cells around (in 3D at h = 1.3 dp, 2 cells per support, about 3.7 candidates
 # a neighbour). The list holds LIST_SLACK x a full lattice's neighbours and is built wider when a step's most
-# crowded particle overflows it. The GPU keeps the cell loop until the list is measured there.
-LIST_DEVICES = ("cpu",)
+# crowded particle overflows it. Measured on the GPU too (benchmarks/time_to_solution.py --both-loops, 2 s of the
+# dam breaks, 2026-12-21): 3D lists 0.7 against 1.1 wall-s per simulated second on an H100, 0.8 against 1.2 on an
+# H200; 2D 5.9 against 5.9 and 5.9 against 6.5. A slot costs 16 B (about 1.8 kB a particle in 3D).
+LIST_DEVICES = ("cpu", "cuda")
 LIST_SLACK = 1.5
 # With particle shifting, dt is also at most SHIFT_STRAIN / max |S| (S: the strain rate, symmetric part of
 # grad v): a step may shear the lattice by this much at most. A shift pass per step can undo only so much
