@@ -174,18 +174,19 @@ def test_resume_continues_the_motion(tmp_path):
 
 
 def test_mixer_paddle_turns_and_the_water_resists():
-    """The shipped mixer (a paddle from a mesh, rotating) at a coarse spacing (dp = 0.02 m): the paddle displaces
-    the water it overlaps (no fluid particle inside it), its particles turn by omega t about the axis, and past
-    the start-up transient (t in [0.1, 0.2] s) the water's moment on it about the axis opposes the rotation
-    (measured -1.6 to -0.37 N m at the six samples) while the side forces cancel by symmetry (below 0.005 N)
-    and the vertical one is about its buoyancy (20-44 N measured, acoustic noise included; rho g V = 22 N for
-    the mesh's volume, and the coarse particles' extent adds to it)."""
+    """The shipped mixer (a paddle from a mesh, rotating) at a coarse spacing (dp = 0.025 m, 3,768 fluid and 224
+    paddle particles): the paddle displaces the water it overlaps (no fluid particle inside it), its particles
+    turn by omega t about the axis, and past the start-up transient (t in [0.1, 0.2] s) the water's moment on it
+    about the axis opposes the rotation (measured -0.59 to -0.33 N m at the six samples) while the side forces
+    cancel by symmetry (below 4e-4 N measured) and the vertical one is about its buoyancy (24-35 N measured,
+    acoustic noise included; rho g V = 22 N for the mesh's volume, and the coarse particles' extent adds to
+    it)."""
     from warp_sph import geometry
     from warp_sph.probes import Probes
     from warp_sph.references import scene_file
 
     scene = load_scene(scene_file("mixer_3d"))
-    scene.particle_spacing = 0.02
+    scene.particle_spacing = 0.025
     sim = Simulation(scene, device="cpu")
     mesh = geometry.load(scene.boundaries[1], "boundaries[1]", scene.base_dir, scene.source)
     assert not np.any(geometry.inside(mesh, sim.model.x[: sim.n_fluid].astype(np.float64)))
@@ -205,7 +206,7 @@ def test_mixer_paddle_turns_and_the_water_resists():
     moments = [s["paddle_Mz"] for s in samples]
     print("paddle moment about its axis", moments)
     assert max(moments) < 0.0
-    assert all(abs(s["paddle_Fx"]) < 0.05 and abs(s["paddle_Fy"]) < 0.05 for s in samples)
+    assert all(abs(s["paddle_Fx"]) < 1.0e-3 and abs(s["paddle_Fy"]) < 1.0e-3 for s in samples)
     assert all(15.0 < s["paddle_Fz"] < 50.0 for s in samples)
 
 

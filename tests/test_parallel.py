@@ -22,6 +22,9 @@ HAVE_MPI = MPIEXEC is not None and importlib.util.find_spec("mpi4py") is not Non
 needs_mpi = pytest.mark.skipif(not HAVE_MPI, reason="needs mpi4py and mpiexec: pip install -e '.[mpi]'")
 
 A = 0.05715  # the dam break's column width a [m]
+# The decomposed dam breaks' spacing: a/10 by default (on 1, 2 and 3 ranks over 0.1 s the cuts move 8 and 49
+# times, and the three runs take about 50 s), and the first resolution, a/20, in the slow suite.
+SPACINGS = [pytest.param(A / 10, id="a/10"), pytest.param(A / 20, id="a/20", marks=pytest.mark.slow)]
 
 
 def _cli(ranks, *args, timeout=600):
@@ -123,11 +126,13 @@ def test_more_ranks_than_cell_slabs_is_refused():
 
 
 @needs_mpi
-def test_one_two_and_three_ranks_give_the_same_dam_break(tmp_path):
+@pytest.mark.parametrize("spacing", SPACINGS)
+def test_one_two_and_three_ranks_give_the_same_dam_break(tmp_path, spacing):
     """Reference: the one-rank run. Every rank bins on the one-rank grid's own cells and sums each particle's
     neighbours in the same (cell, id) order, so 2 and 3 ranks give the one-rank run bit for bit: every probe
-    sample (front, mass: no particle lost or doubled) and every particle of the last frame, after 0.2 s."""
-    runs = _runs(tmp_path, _dam_break(tmp_path), (1, 2, 3))
+    sample (front, mass: no particle lost or doubled) and every particle of the last frame, after 0.1 s at
+    a/10 and 0.2 s at a/20."""
+    runs = _runs(tmp_path, _dam_break(tmp_path, spacing, 0.1 if spacing > A / 15 else 0.2), (1, 2, 3))
     one = _probes(runs[1])
     info1 = json.loads((runs[1] / "run.json").read_text())
     x1 = _last_frame(runs[1])
@@ -146,11 +151,12 @@ def test_one_two_and_three_ranks_give_the_same_dam_break(tmp_path):
 
 
 @needs_mpi
-def test_two_ranks_give_the_same_verlet_dam_break(tmp_path):
+@pytest.mark.parametrize("spacing", SPACINGS)
+def test_two_ranks_give_the_same_verlet_dam_break(tmp_path, spacing):
     """The Verlet scheme carries a history (v_prev, rho_prev) that the exchange moves with the particles and
     the step gathers into the output state's x and rho: 2 ranks give the one-rank run bit for bit (probes,
     steps, last frame) over 0.1 s, through exchanges of selected rows and balance checks alike."""
-    data = yaml.safe_load(_dam_break(tmp_path, end=0.1).read_text())
+    data = yaml.safe_load(_dam_break(tmp_path, spacing, 0.1).read_text())
     data["solver"]["integrator"] = "verlet"
     runs = _runs(tmp_path, _scene_file(tmp_path, "verlet", data), (1, 2))
     one, two = _probes(runs[1]), _probes(runs[2])
@@ -171,18 +177,20 @@ def _last_frame(out):
 
 
 @needs_mpi
-def test_a_two_rank_run_resumes_on_two_ranks_and_on_one(tmp_path):
+@pytest.mark.parametrize("spacing", SPACINGS)
+def test_a_two_rank_run_resumes_on_two_ranks_and_on_one(tmp_path, spacing):
     """A checkpoint of two ranks continues on two ranks or on one exactly as the uninterrupted run does."""
-    scene = _dam_break(tmp_path, end=0.15)
+    end, stop = 0.15, 0.1
+    scene = _dam_break(tmp_path, spacing, end)
     full, part = tmp_path / "full", tmp_path / "part"
     assert _cli(2, scene, "--out", full).returncode == 0
-    r = _cli(2, scene, "--out", part, "--end-time", 0.1, "--checkpoint-every", "1f")
+    r = _cli(2, scene, "--out", part, "--end-time", stop, "--checkpoint-every", "1f")
     assert r.returncode == 0, r.stderr[-3000:]
     assert (part / "checkpoints" / "checkpoint_000002.npz").exists()
     one = tmp_path / "one"
     shutil.copytree(part, one)
     for ranks, out in ((2, part), (1, one)):
-        r = _cli(ranks, "--resume", out, "--end-time", 0.15)
+        r = _cli(ranks, "--resume", out, "--end-time", end)
         assert r.returncode == 0, r.stderr[-3000:]
         a, b = _probes(full), _probes(out)
         assert np.array_equal(a["time"], b["time"])
