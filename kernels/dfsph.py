@@ -22,10 +22,10 @@ of its density from the wall particles around it, fixed, ``WALL_DENSITY``):
 The velocity update is then minus the transpose of the density-change operator, so each solver is a
 symmetric positive semi-definite system A k = e, and alpha is its Jacobi diagonal; omega relaxes the sweeps
 (``DfsphInputs.omega``, set per scene from the system's largest eigenvalue, ``warp_sph.schemes.dfsph``), and
-Chebyshev's semi-iteration accelerates them (``_step``: each sweep's k also carries a multiple of the last
-sweep's, with coefficients from the sweep's index and the eigenvalue interval; no inner product, so no
-reduction beyond the convergence test's). A
-wall particle barely reached by fluid has a small diagonal and would take a huge step; ``wall_coupling`` (a
+Chebyshev's semi-iteration accelerates them (``kernels.dfsph_solver._step``: each sweep's k also carries a
+multiple of the last sweep's, with coefficients from the sweep's index and the eigenvalue interval; no inner
+product, so no reduction beyond the convergence test's; the two sweep passes live in that module).
+A wall particle barely reached by fluid has a small diagonal and would take a huge step; ``wall_coupling`` (a
 fraction of a fluid particle's diagonal in a full lattice) bounds it. The sum of k over a step is kept
 non-negative (projected Jacobi): a negative error takes back pressure applied earlier (the warm start's
 included) but never pulls, so a free surface is never pulled back; the convergence test reads the mean of
@@ -91,7 +91,7 @@ class DfsphInputs:
         accumulate: 1: the velocity pass adds the k it applies to ``DfsphOutputs.kappa_sum`` (0: warm start).
         omega: the Jacobi relaxation (set by ``warp_sph.schemes.dfsph.Dfsph.prepare`` from lambda_max).
         chebyshev: 1: the error pass takes Chebyshev's steps on the eigenvalue interval theta -/+ delta of D^-1 A
-            instead of omega's (``_step``); 0: omega's.
+            instead of omega's (``kernels.dfsph_solver._step``); 0: omega's.
         cheb_theta, cheb_delta: the interval's centre and half-width (of D^-1 A at dt = 1).
         cheb_mu: acosh(theta / delta).
         iterations: (2,) int: corrections applied so far per solver (``converge``), the Chebyshev step's index.
@@ -307,195 +307,6 @@ FACTOR = NeighbourPass(
     _factor_pair,
     _factor_finish,
     boundary_sees_fluid_only=True,
-)
-
-
-# --- the error and its stiffness ------------------------------------------------------------------------------
-
-
-@wp.struct
-class ErrorParticle:
-    x: wp.vec3
-    active: bool
-    fluid: bool
-    v: wp.vec3
-    rhodot: float
-
-
-@wp.func
-def _solving(inputs: DfsphInputs):
-    """The current solver has not converged (its passes then do nothing)."""
-    return inputs.done[inputs.solver] == 0
-
-
-@wp.func
-def _step(inputs: DfsphInputs, z: float, k_last: float):
-    """The stiffness of this sweep from the Jacobi-scaled residual z = D^-1 e and the last sweep's k: omega z, or
-    Chebyshev's semi-iteration (Saad, Iterative Methods for Sparse Linear Systems, 2003, Alg. 12.1)
-        d_0 = z_0 / theta,   d_n = rho_n rho_(n-1) d_(n-1) + 2 rho_n / delta z_n,
-        rho_n = T_n(s) / T_(n+1)(s) = 1 / (cosh mu + sinh mu tanh(n mu)),   s = cosh mu = theta / delta,
-    which reduces every eigencomponent in [theta - delta, theta + delta] by 1 / T_n(s), and any below the
-    interval by less, never more than 1."""
-    if inputs.chebyshev == 0:
-        return inputs.omega * z
-    n = inputs.iterations[inputs.solver]
-    if n == 0:
-        return z / inputs.cheb_theta
-    c = inputs.cheb_theta / inputs.cheb_delta
-    sh = wp.sqrt(c * c - 1.0)
-    rho_n = 1.0 / (c + sh * wp.tanh(float(n) * inputs.cheb_mu))
-    rho_last = 1.0 / (c + sh * wp.tanh(float(n - 1) * inputs.cheb_mu))
-    return rho_n * rho_last * k_last + 2.0 * rho_n / inputs.cheb_delta * z
-
-
-@wp.func
-def _error_begin(i: int, consts: SphConstants, rec: Records, inputs: DfsphInputs):
-    q = ErrorParticle()
-    q.x = xyz(rec.x_rho[i])
-    q.active = _solving(inputs)
-    q.fluid = rec.x_rho[i][3] > 0.0
-    q.v = inputs.vel[i]
-    q.rhodot = 0.0
-    return q
-
-
-@wp.func
-def _error_term(
-    q: ErrorParticle, j: int, g: wp.vec3, consts: SphConstants, rec: Records, inputs: DfsphInputs, outputs: DfsphOutputs
-):
-    out = q
-    out.rhodot += consts.mass * wp.dot(q.v - inputs.vel[j], g)
-    return out
-
-
-@wp.func
-def _error_pair(
-    q: ErrorParticle,
-    j: int,
-    aj: wp.vec4,
-    rij: wp.vec3,
-    r2: float,
-    consts: SphConstants,
-    rec: Records,
-    inputs: DfsphInputs,
-    outputs: DfsphOutputs,
-):
-    out = q
-    if q.fluid or aj[3] > 0.0:  # walls do not compress each other
-        out = _error_term(q, j, kernel_grad(consts.kernel, rij, wp.sqrt(r2)), consts, rec, inputs, outputs)
-    return out
-
-
-@wp.func
-def _error_finish(
-    i: int, q: ErrorParticle, consts: SphConstants, rec: Records, inputs: DfsphInputs, outputs: DfsphOutputs
-):
-    if q.active:
-        rho = inputs.rho[i]
-        rest = consts.rho0
-        if inputs.enclosed != 0:
-            rest = float(wp.float64(inputs.rho_sum[0]) / wp.float64(RHO_SUM_SCALE)) / wp.max(inputs.n_fluid, 1.0)
-        rhodot = q.rhodot
-        if inputs.density_weight == 0.0 and rho < inputs.divergence_floor:
-            rhodot = 0.0  # a particle short of neighbours (free surface, spray) may converge or diverge freely
-        e = inputs.density_weight * wp.min(rho - rest, inputs.error_cap) + inputs.dt * rhodot
-        k = _step(inputs, e * inputs.alpha[i] / (inputs.dt * inputs.dt * rho), inputs.kappa[i])
-        # Projected Jacobi: a negative error may take back pressure applied earlier (the warm start's included)
-        # but never make the total negative, so a free surface is never pulled and an over-pressure relaxes.
-        total = outputs.kappa_sum[i]
-        r = wp.max(e, 0.0)  # the residual of the complementarity problem: compression,
-        if total > 0.0 or inputs.enclosed != 0:
-            r = wp.abs(e)  # and expansion where pressure pushes (everywhere in an enclosed flow)
-        if inputs.enclosed == 0:
-            k = wp.max(k, -total)
-        outputs.kappa[i] = k
-        if q.fluid and owns(consts, q.x):
-            wp.atomic_add(outputs.error_sum, 0, r)
-
-
-ERROR = NeighbourPass(
-    "dfsph_error",
-    DfsphInputs,
-    DfsphOutputs,
-    _error_begin,
-    _error_pair,
-    _error_finish,
-    boundary_sees_fluid_only=True,
-    gradient_pair=_error_term,  # a wall particle's listed neighbours are fluid: the wall-wall test is moot
-)
-
-
-# --- the velocity correction ----------------------------------------------------------------------------------
-
-
-@wp.struct
-class CorrectParticle:
-    x: wp.vec3
-    active: bool
-    k: float
-    dv: wp.vec3
-
-
-@wp.func
-def _correct_begin(i: int, consts: SphConstants, rec: Records, inputs: DfsphInputs):
-    q = CorrectParticle()
-    q.x = xyz(rec.x_rho[i])
-    q.active = rec.x_rho[i][3] > 0.0 and _solving(inputs)
-    q.k = inputs.kappa[i]
-    q.dv = wp.vec3(0.0)
-    return q
-
-
-@wp.func
-def _correct_term(
-    q: CorrectParticle,
-    j: int,
-    g: wp.vec3,
-    consts: SphConstants,
-    rec: Records,
-    inputs: DfsphInputs,
-    outputs: DfsphOutputs,
-):
-    out = q
-    out.dv -= (consts.mass * (q.k + inputs.kappa[j])) * g
-    return out
-
-
-@wp.func
-def _correct_pair(
-    q: CorrectParticle,
-    j: int,
-    aj: wp.vec4,
-    rij: wp.vec3,
-    r2: float,
-    consts: SphConstants,
-    rec: Records,
-    inputs: DfsphInputs,
-    outputs: DfsphOutputs,
-):
-    return _correct_term(q, j, kernel_grad(consts.kernel, rij, wp.sqrt(r2)), consts, rec, inputs, outputs)
-
-
-@wp.func
-def _correct_finish(
-    i: int, q: CorrectParticle, consts: SphConstants, rec: Records, inputs: DfsphInputs, outputs: DfsphOutputs
-):
-    if q.active:
-        outputs.vel[i] = inputs.vel[i] + inputs.dt * q.dv
-    # Walls do not move, but their stiffness adds up like the fluid's (the warm start, the projection).
-    if inputs.accumulate != 0 and _solving(inputs):
-        outputs.kappa_sum[i] = outputs.kappa_sum[i] + inputs.kappa[i]
-
-
-CORRECT = NeighbourPass(
-    "dfsph_correct",
-    DfsphInputs,
-    DfsphOutputs,
-    _correct_begin,
-    _correct_pair,
-    _correct_finish,
-    boundary_sees_fluid_only=True,
-    gradient_pair=_correct_term,
 )
 
 

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 import yaml
-from warp_sph.kernels import dfsph as kd
+from warp_sph.kernels import dfsph_solver as kds
 
 from tests.test_cli_api import TINY, _set
 from warp_sph import validate
@@ -67,9 +67,9 @@ def test_solver_system_is_symmetric_and_its_radius_estimated(device):
         k[j] = 1.0
         s.kappa.assign(k)
         s.vel.zero_()
-        s._launch(kd.CORRECT)
+        s._launch(kds.CORRECT)
         s.kappa_sum.assign(np.full((2, s.n), 1.0e30, np.float32))  # no projection
-        s._launch(kd.ERROR)
+        s._launch(kds.ERROR)
         columns.append(-s.kappa.numpy()[unknowns])  # (D^-1 A) e_j
     m = np.array(columns, dtype=np.float64).T
     a = (rho[unknowns] / alpha[unknowns])[:, None] * m

@@ -26,6 +26,7 @@ import warp as wp
 from warp_sph.cells import CellList
 from warp_sph.kernels import corrections as kcorr
 from warp_sph.kernels import dfsph as kd
+from warp_sph.kernels import dfsph_solver as kds
 from warp_sph.kernels import neighbours as kn
 from warp_sph.schemes.base import Scheme
 from warp_sph.schemes.wcsph import Sorted, launch_shift
@@ -50,7 +51,7 @@ FLUID_COUPLING = 0.1
 # it took 17 density iterations per step on the still tank at h = 2 dp against 25 at 0.5, with no other gain).
 POWER_ITERATIONS = 40
 OMEGA_LIMIT_FRACTION = 0.5
-# The sweeps are accelerated by Chebyshev's semi-iteration (kernels.dfsph._step) on the eigenvalues of D^-1 A in
+# The sweeps are accelerated by Chebyshev's semi-iteration (kernels.dfsph_solver._step) on the eigenvalues of D^-1 A in
 # [upper / CHEBYSHEV_CONDITION, upper], upper = lambda_max / OMEGA_LIMIT_FRACTION (the relaxed sweep's stability
 # bound, the same margin; its first sweep is the relaxed sweep's). Eigenvalues below the interval (the smooth
 # modes) still fall, more slowly; none grows. 0 turns it off. Measured against the relaxed sweep alone, CPU,
@@ -481,9 +482,9 @@ class Dfsph(Scheme):
             self.kappa.assign(k)
             self.vel.zero_()
             self._in.vel, self._out.vel, self._in.kappa, self._in.accumulate = self.vel, self.vel, self.kappa, 0
-            self._launch(kd.CORRECT)
+            self._launch(kds.CORRECT)
             self.kappa_sum.assign(unbounded)
-            self._launch(kd.ERROR)
+            self._launch(kds.ERROR)
             k_next = -self.kappa.numpy()
             k_next[: self.n_active] *= moves
             k_next[self.n_active :] = 0.0
@@ -514,13 +515,13 @@ class Dfsph(Scheme):
         # Warm start: applied once, without a done flag and without adding it again.
         self._in.done = self._never
         self._in.kappa, self._in.accumulate = kappa_sum, 0
-        self._launch(kd.CORRECT)
+        self._launch(kds.CORRECT)
         self._in.kappa, self._in.accumulate, self._in.done = self.kappa, 1, self.done
         self.error_sum.zero_()
         sweeps, batch, limit = 0, min_iterations + 1, self.max_iterations + 1
         while sweeps < limit:
             for _ in range(min(batch, limit - sweeps)):
-                self._launch(kd.ERROR)
+                self._launch(kds.ERROR)
                 wp.launch(
                     kd.converge,
                     1,
@@ -535,7 +536,7 @@ class Dfsph(Scheme):
                     outputs=[self.error_sum, self.iterations, self.error, self.done],
                     device=self.device,
                 )
-                self._launch(kd.CORRECT)
+                self._launch(kds.CORRECT)
                 sweeps += 1
             self.totals["flag_reads"] += 1
             if self.done.numpy()[solver]:
