@@ -1,7 +1,8 @@
 """The device clock of a captured run (``warp_sph.clock``): the time, the step and the loop condition kept on the
 device, so a whole advance to the next frame is one CUDA graph and the host reads nothing per step.
 
-``clock`` (float64, ``CLOCK_SIZE``): time [s], the next stable dt [s], the target time [s], this step's dt [s].
+``clock`` (float64, ``CLOCK_SIZE``): time [s], the next stable dt [s], the target time [s], this step's dt [s],
+and the time this step ends at [s] (where moving walls are placed after the step, as the host loop places them).
 It is float64 because the time sums up to 10^6 steps: in float32 a 1e-5 s step added to 1 s would lose about
 1 % of itself. The integration kernels read the step as float32 (``dt_out``), the value the host path passes.
 """
@@ -14,7 +15,8 @@ TIME = wp.constant(0)
 DT = wp.constant(1)  # the next stable step
 TARGET = wp.constant(2)
 STEP = wp.constant(3)  # the step being taken
-CLOCK_SIZE = 4
+NOW = wp.constant(4)  # TIME + STEP, the time after the step being taken
+CLOCK_SIZE = 5
 
 FLAG_DT_TOO_SMALL = wp.constant(1)
 FLAG_NONFINITE = wp.constant(2)
@@ -37,6 +39,7 @@ def clock_begin(clock: wp.array[wp.float64], dt_out: wp.array[float]):
     """This step's dt, in float64 in the clock and in float32 for the integration kernels."""
     step = step_to(clock[TIME], clock[DT], clock[TARGET])
     clock[STEP] = step
+    clock[NOW] = clock[TIME] + step
     dt_out[0] = float(step)
 
 
@@ -54,7 +57,7 @@ def clock_end(
     """After a step: time += dt, one more step, the next stable dt min(cfl bound, viscous dt) from the rates'
     bound, and whether to go on (the target not reached, the next dt finite and at least ``dt_min``; otherwise
     ``flags_out`` says why the loop stopped early)."""
-    time = clock[TIME] + clock[STEP]
+    time = clock[NOW]
     clock[TIME] = time
     steps_out[0] = steps_out[0] + 1
     dt = wp.min(cfl * wp.float64(bound[0]), viscous_dt)

@@ -15,11 +15,13 @@ def damp_velocity(
     upper: wp.vec3,
     axis: int,
     towards_max: int,
-    rate_dt: float,
+    rate: float,
+    dt: wp.array[float],
     v_out: wp.array[wp.vec3],
 ):
     """v <- v exp(-rate dt f) for fluid particles inside [lower, upper], f = the fraction of the way across the
-    zone along ``axis`` (from its min, or from its max when ``towards_max`` is 0) [-]; ``rate_dt`` = rate dt."""
+    zone along ``axis`` (from its min, or from its max when ``towards_max`` is 0) [-]; ``rate`` [1/s], dt =
+    ``dt[0]`` [s] (the step's, on the device, so a captured step reads it from the device clock)."""
     i = wp.tid()
     if ids[i] >= consts.n_fluid:
         return
@@ -30,4 +32,4 @@ def damp_velocity(
     f = (p[axis] - lower[axis]) / (upper[axis] - lower[axis])
     if towards_max == 0:
         f = 1.0 - f
-    v_out[i] = v_out[i] * wp.exp(-rate_dt * f)
+    v_out[i] = v_out[i] * wp.exp(-(rate * dt[0]) * f)

@@ -14,11 +14,14 @@ import warp as wp
 from warp_sph.clock import DeviceClock
 from warp_sph.references import scene_file
 from warp_sph.scene import load_scene
+from warp_sph.schemes.base import StageTimer
 from warp_sph.simulation import Simulation, SimulationError
 
 
-def _sim(name, device, clock, **solver):
+def _sim(name, device, clock, spacing=None, **solver):
     scene = load_scene(scene_file(name))
+    if spacing is not None:
+        scene.particle_spacing = spacing
     for key, value in solver.items():
         setattr(scene.solver, key, value)
     sim = Simulation(scene, device=device)
@@ -27,8 +30,8 @@ def _sim(name, device, clock, **solver):
 
 
 def _state(sim):
-    f = sim.fluid()
-    return sim.time, sim.dt, sim.steps, f["position"], f["velocity"], f["density"]
+    f, b = sim.fluid(), sim.boundary()
+    return sim.time, sim.dt, sim.steps, f["position"], f["velocity"], f["density"], b["position"], b["velocity"]
 
 
 @pytest.mark.parametrize(
@@ -38,6 +41,8 @@ def _state(sim):
         ("dam_break_2d", {"integrator": "verlet"}, (0.001, 0.002, 0.0025)),  # the Euler step every 40 steps
         ("taylor_green_2d", {}, (0.02, 0.05)),  # periodic, laminar viscosity (viscous dt), shifting
         ("hydrostatic_2d", {}, (0.01,)),  # Adami walls
+        # A moving piston (placed from the clock's time) and a damping zone (the step's dt on the device).
+        ("wavemaker_2d", {"spacing": 0.02}, (0.01, 0.025)),
     ],
 )
 def test_device_clock_is_the_host_loop_bit_for_bit(name, solver, frames, device):
@@ -48,7 +53,8 @@ def test_device_clock_is_the_host_loop_bit_for_bit(name, solver, frames, device)
         dev.advance_to(t)
         a, b = _state(host), _state(dev)
         assert a[:3] == b[:3], f"t = {t}: (time, dt, steps) host {a[:3]} against device clock {b[:3]}"
-        for x, y, what in zip(a[3:], b[3:], ("position", "velocity", "density"), strict=True):
+        names = ("position", "velocity", "density", "wall position", "wall velocity")
+        for x, y, what in zip(a[3:], b[3:], names, strict=True):
             np.testing.assert_array_equal(x, y, err_msg=f"{what} at t = {t}")
     assert dev.steps > 50  # enough steps for the Verlet scheme's Euler step and several frame landings
     # The steps ran from a CUDA graph exactly where one can be captured (CUDA with conditional nodes).
@@ -75,8 +81,12 @@ def test_device_clock_stops_at_the_host_loops_collapsed_step():
 
 def test_device_clock_applies_only_where_a_step_needs_nothing_from_the_host():
     assert DeviceClock.applies(_sim("dam_break_2d", "cpu", True))
-    moving = _sim("wavemaker_2d", "cpu", True)  # a moving piston and a damping zone: they read the host's time
-    assert not DeviceClock.applies(moving) and not moving._use_device_clock()
+    assert DeviceClock.applies(_sim("wavemaker_2d", "cpu", True, spacing=0.02))  # walls and damping on the clock
+    dfsph = _sim("dam_break_2d", "cpu", True, scheme="dfsph")  # its solves read their done flags on the host
+    assert not DeviceClock.applies(dfsph) and not dfsph._use_device_clock()
+    timed = _sim("dam_break_2d", "cpu", True)
+    timed.scheme.timer = StageTimer(timed.device)  # a stage timer synchronises the device between stages
+    assert not DeviceClock.applies(timed)
     assert not _sim("dam_break_2d", "cpu", False)._use_device_clock()
 
 

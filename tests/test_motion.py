@@ -139,6 +139,47 @@ def test_table_motion_interpolates(tmp_path):
     assert np.allclose(x - x0, [0.01, 0.0025], atol=1e-6) and np.allclose(v, [0.0, 0.05], atol=1e-5)
 
 
+def test_device_placement_is_the_host_motion(tmp_path, device):
+    """``kernels.motion.place_bodies`` (the steps' placement, float64 on the device) against the host's
+    ``BodyMotion.at`` (the swept bounds' sampler) for every motion type, before its start, during it and past a
+    table's end: rotation, displacement, velocity, angular velocity and centre within fp32 round-off (1e-6), and
+    a sinusoid's acceleration -A w^2 sin(w (t - start) + phi), zero before its start."""
+    import warp as wp
+    from warp_sph.kernels import motion as km
+
+    from warp_sph.motion import BodyMotion, Motion
+
+    (tmp_path / "stroke.csv").write_text("time,dx,dy\n0.0,0.0,0.0\n0.1,0.01,0.0\n0.2,0.01,0.005\n")
+    motions = [
+        {"type": "translate", "velocity": [0.3, -0.1], "start": 0.05},
+        {"type": "sinusoid", "axis": [1.0, 1.0], "amplitude": 0.02, "period": 0.5, "phase": 30.0, "start": 0.05},
+        {"type": "rotate", "centre": [0.63, 0.2], "angular_velocity": -90.0},
+        {"type": "table", "file": "stroke.csv"},
+    ]
+    bodies = []
+    for m in motions:
+        scene = load_scene(_tank_with(m), base_dir=tmp_path)
+        bodies.append(BodyMotion(scene.boundaries[1].motion, "boundaries[1].motion", scene))
+    params = Motion._upload(bodies, device)
+    k = len(bodies)
+    out = [wp.zeros(k, dtype=wp.mat33, device=device)] + [wp.zeros(k, dtype=wp.vec3, device=device) for _ in range(6)]
+    time = wp.zeros(1, dtype=wp.float64, device=device)
+    for t in (0.0, 0.03, 0.05, 0.12, 0.2, 0.31):
+        time.fill_(t)
+        wp.launch(km.place_bodies, k, inputs=[params, time, 0], outputs=out, device=device)
+        rot, disp, vel, omega, centre, acc, centre_now = (a.numpy() for a in out)
+        for b, body in enumerate(bodies):
+            want = body.at(t)
+            for got, ref in zip((rot[b], disp[b], vel[b], omega[b], centre[b]), want, strict=True):
+                np.testing.assert_allclose(got, ref, atol=1e-6, err_msg=f"{motions[b]['type']} at t = {t}")
+            np.testing.assert_allclose(centre_now[b], want[4] + want[1], atol=1e-6)
+        s = bodies[1].sec
+        w, u = 2.0 * math.pi / s.period, np.array([1.0, 1.0, 0.0]) / math.sqrt(2.0)
+        a_ref = -s.amplitude * w * w * math.sin(w * (t - 0.05) + math.radians(s.phase)) * u if t >= 0.05 else 0 * u
+        np.testing.assert_allclose(acc[1], a_ref, atol=1e-6)
+        assert not np.any(acc[[0, 2, 3]])
+
+
 BAD = [
     ({"type": "translate"}, "boundaries[1].motion.velocity", "non-zero velocity"),
     ({"type": "sinusoid", "axis": [1.0, 0.0]}, "boundaries[1].motion.axis", "amplitude > 0"),

@@ -11,9 +11,10 @@ It is on by default on a GPU (``Simulation.device_clock``; the captured loop is 
 loop, bit for bit, by ``pytest -k cuda tests/test_clock.py``) and off on the CPU, where ``device_clock = True``
 runs it uncaptured. A step allocates nothing (the cell sort's scans use storage the grid holds), which a
 conditional body requires. It applies where a step needs nothing
-from the host: one process (no exchange between ranks), no moving walls
-and no damping zones (both take the time from the host), a scheme with device-side step inputs (``dt_step``,
-``step_count``) and no stage timer. Escaped particles are removed and blow-ups reported at the frame (and probe
+from the host: one process (no exchange between ranks), a scheme with device-side step inputs (``dt_step``,
+``step_count``) and no stage timer. Moving walls are placed from the clock's time after the step
+(``kernels.clock.NOW``) and damping zones read the step's dt from the device, as the host loop's step does
+with its own values. Escaped particles are removed and blow-ups reported at the frame (and probe
 sample) boundaries rather than every ``CHECK_INTERVAL`` steps.
 """
 
@@ -56,8 +57,6 @@ class DeviceClock:
         scheme = sim.scheme
         return (
             not sim.is_decomposed
-            and sim.motion is None
-            and not sim._damping
             and hasattr(scheme, "dt_step")
             and hasattr(scheme, "step_count")
             and not scheme.timer.enabled
@@ -75,7 +74,7 @@ class DeviceClock:
             sim._fail_dt(first)
         scheme = sim.scheme
         start = scheme.steps_taken
-        self.clock.assign(np.array([sim.time, sim.dt, t, 0.0], dtype=np.float64))
+        self.clock.assign(np.array([sim.time, sim.dt, t, 0.0, sim.time], dtype=np.float64))
         scheme.step_count.fill_(start)
         self.flags.zero_()
         self.go.fill_(1)
@@ -103,6 +102,10 @@ class DeviceClock:
         sim, kc, scheme = self.sim, self.kc, self.sim.scheme
         wp.launch(kc.clock_begin, 1, inputs=[self.clock], outputs=[scheme.dt_step], device=sim.device)
         scheme.step(sim.state, sim.state, None)
+        if sim.motion is not None:  # placed at the step's end time, read from the clock
+            sim.motion.apply(sim.state, None, scheme.n_active, time=self.clock, slot=kc.NOW)
+        if sim._damping:
+            sim._damp(scheme.dt_step)
         viscous = scheme.viscous_dt if math.isfinite(scheme.viscous_dt) else 1.0e300
         wp.launch(
             kc.clock_end,

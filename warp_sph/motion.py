@@ -68,7 +68,9 @@ def _axis_rotation(axis, angle) -> np.ndarray:
 
 
 class BodyMotion:
-    """One body's motion: :meth:`at` gives (R, d, v, omega, centre) at time t (3-vectors, a 3x3 matrix)."""
+    """One body's motion: :meth:`at` gives (R, d, v, omega, centre) at time t (3-vectors, a 3x3 matrix), on the
+    host, for the swept bounds the cell grid must cover; the steps place the bodies on the device
+    (``kernels.motion.place_bodies``, tested against :meth:`at`)."""
 
     def __init__(self, sec, key, scene):
         d = scene.dimensions
@@ -88,17 +90,6 @@ class BodyMotion:
         self.centre = vec(sec.centre)
         self.table = read_table(sec, key, scene) if sec.type == "table" else None
         self.d = d
-
-    def acceleration(self, t: float):
-        """``(a, alpha)``: linear [m/s^2] and angular [rad/s^2] acceleration at time t, 3-vectors: the
-        sinusoid's -A w^2 sin(w tau + phase) along its axis; zero for constant velocities and rates, and for
-        tables (piecewise-linear displacement: constant velocity between rows)."""
-        s, zero = self.sec, np.zeros(3)
-        if s.type != "sinusoid" or t < self.start:
-            return zero, zero
-        u = self.axis / np.linalg.norm(self.axis)
-        w = 2.0 * math.pi / s.period
-        return -s.amplitude * w * w * math.sin(w * (t - self.start) + math.radians(s.phase)) * u, zero
 
     def at(self, t: float):
         s = self.sec
@@ -185,23 +176,87 @@ class Motion:
         self.centre = wp.zeros(k, dtype=wp.vec3, device=device)
         # For the Adami walls' hydrostatic term: each body's accelerations and its centre of rotation now.
         self.acceleration = wp.zeros(k, dtype=wp.vec3, device=device)
-        self.alpha = wp.zeros(k, dtype=wp.vec3, device=device)
+        self.alpha = wp.zeros(k, dtype=wp.vec3, device=device)  # angular: zero for every motion type there is
         self.centre_now = wp.zeros(k, dtype=wp.vec3, device=device)
+        self.params = self._upload([m for _i, m in self.moving], device)
+        self._time = wp.zeros(1, dtype=wp.float64, device=device)  # the host's time, for apply(t)
 
-    def apply(self, state, t: float, n_active: int) -> None:
-        """Places every moving body's particles of ``state`` at time ``t`` [s] with their velocities."""
+    @staticmethod
+    def _upload(motions, device):
+        """The bodies' motions as :class:`warp_sph.kernels.motion.BodyMotions` (one row each, tables flattened)."""
         import warp as wp
 
         from warp_sph.kernels import motion as km
 
-        parts = [m.at(t) for _i, m in self.moving]
-        self.rotation.assign(np.array([p[0] for p in parts], dtype=np.float32))
-        for arr, j in ((self.displacement, 1), (self.velocity, 2), (self.omega, 3), (self.centre, 4)):
-            arr.assign(np.array([p[j] for p in parts], dtype=np.float32))
-        acc = [m.acceleration(t) for _i, m in self.moving]
-        self.acceleration.assign(np.array([a[0] for a in acc], dtype=np.float32))
-        self.alpha.assign(np.array([a[1] for a in acc], dtype=np.float32))
-        self.centre_now.assign(np.array([p[4] + p[1] for p in parts], dtype=np.float32))
+        kinds = {"translate": km.MOTION_TRANSLATE, "sinusoid": km.MOTION_SINUSOID, "rotate": km.MOTION_ROTATE}
+        rows = dict(kind=[], start=[], velocity=[], axis=[], centre=[], amplitude=[], angular_frequency=[], phase=[])
+        rows.update(rate=[], first_row=[], rows=[])
+        table_t, table_x = [0.0], [np.zeros(3)]  # one dummy row, so that no array is empty
+        for m in motions:
+            s = m.sec
+            rows["kind"].append(int(kinds.get(s.type, km.MOTION_TABLE)))
+            rows["start"].append(m.start)
+            rows["velocity"].append(m.velocity)
+            norm = np.linalg.norm(m.axis)
+            rows["axis"].append(m.axis / norm if norm > 0.0 else m.axis)
+            rows["centre"].append(m.centre)
+            sinusoid, rotate = s.type == "sinusoid", s.type == "rotate"
+            rows["amplitude"].append(float(s.amplitude) if sinusoid else 0.0)
+            rows["angular_frequency"].append(2.0 * math.pi / s.period if sinusoid else 0.0)
+            rows["phase"].append(math.radians(s.phase) if sinusoid else 0.0)
+            rows["rate"].append(math.radians(s.angular_velocity) if rotate else 0.0)
+            rows["first_row"].append(len(table_t))
+            rows["rows"].append(0 if m.table is None else len(m.table))
+            if m.table is not None:
+                table_t.extend(m.table[:, 0].tolist())
+                for row in m.table:
+                    x = np.zeros(3)
+                    x[: m.d] = row[1 : 1 + m.d]
+                    table_x.append(x)
+        if not motions:
+            for key, value in (("kind", 0), ("start", 0.0), ("first_row", 0), ("rows", 0)):
+                rows[key].append(value)
+            for key in ("velocity", "axis", "centre"):
+                rows[key].append(np.zeros(3))
+            for key in ("amplitude", "angular_frequency", "phase", "rate"):
+                rows[key].append(0.0)
+        p = km.BodyMotions()
+        for key in ("kind", "first_row", "rows"):
+            setattr(p, key, wp.array(np.array(rows[key], dtype=np.int32), dtype=int, device=device))
+        for key in ("start", "amplitude", "angular_frequency", "phase", "rate"):
+            setattr(p, key, wp.array(np.array(rows[key], dtype=np.float64), dtype=wp.float64, device=device))
+        for key in ("velocity", "axis", "centre"):
+            setattr(p, key, wp.array(np.array(rows[key], dtype=np.float64), dtype=wp.vec3d, device=device))
+        p.table_t = wp.array(np.array(table_t, dtype=np.float64), dtype=wp.float64, device=device)
+        p.table_x = wp.array(np.array(table_x, dtype=np.float64), dtype=wp.vec3d, device=device)
+        return p
+
+    def apply(self, state, t: float, n_active: int, time=None, slot: int = 0) -> None:
+        """Places every moving body's particles of ``state`` at time ``t`` [s] with their velocities; or, with
+        ``time`` (a float64 device array), at ``time[slot]`` (the device clock's, so nothing is read or written
+        from the host and the placement can be captured in a CUDA graph)."""
+        import warp as wp
+
+        from warp_sph.kernels import motion as km
+
+        if time is None:
+            self._time.fill_(float(t))
+            time, slot = self._time, 0
+        wp.launch(
+            km.place_bodies,
+            len(self.rotation),
+            inputs=[self.params, time, int(slot)],
+            outputs=[
+                self.rotation,
+                self.displacement,
+                self.velocity,
+                self.omega,
+                self.centre,
+                self.acceleration,
+                self.centre_now,
+            ],
+            device=self.device,
+        )
         wp.launch(
             km.move_walls,
             n_active,

@@ -99,6 +99,7 @@ class Simulation:
             self._damping.append(
                 (wp.vec3(*lo.tolist()), wp.vec3(*hi.tolist()), "xyz".index(z.axis), int(z.towards == "max"), z.strength)
             )
+        self._step_dt = wp.zeros(1, dtype=float, device=self.device)  # the step's dt [s], for the damping zones
         self.motion = None
         if any(b.motion is not None for b in self.scene.boundaries):
             from warp_sph.motion import Motion
@@ -210,16 +211,17 @@ class Simulation:
         if self.motion is not None:
             self.motion.apply(self.state, self.time, self.scheme.n_active)
         if self._damping:
-            self._damp(dt)
+            self._step_dt.fill_(dt)
+            self._damp(self._step_dt)
         self.steps += 1
         self.dt = self._stable_dt()
         if self.steps % CHECK_INTERVAL == 0 or not math.isfinite(self.dt):
             self.check()
         return dt
 
-    def _damp(self, dt: float):
-        """Relaxes the fluid's velocity in the scene's damping zones by exp(-strength f dt) (and the Verlet
-        history with it, or the next step would restore it)."""
+    def _damp(self, dt: wp.array):
+        """Relaxes the fluid's velocity in the scene's damping zones by exp(-strength f dt), dt = ``dt[0]`` [s] on
+        the device (and the Verlet history with it, or the next step would restore it)."""
         from warp_sph.kernels import damping as kd
 
         for lower, upper, axis, towards_max, strength in self._damping:
@@ -237,7 +239,8 @@ class Simulation:
                         upper,
                         axis,
                         towards_max,
-                        float(strength * dt),
+                        float(strength),
+                        dt,
                     ],
                     outputs=[v],
                     device=self.device,
