@@ -30,6 +30,24 @@ def run_cli(*args, timeout=300, cwd=None):
     )
 
 
+def main_cli(*args):
+    """``warp_sph.cli.main(ARGS)`` in this process, its output captured: the command line's refusals without a
+    process start each (about 1.5 s); returns a CompletedProcess like :func:`run_cli`'s. The subprocess path
+    itself is tested once (``test_bad_scene_through_a_subprocess_prints_no_traceback``)."""
+    import contextlib
+    import io
+
+    from warp_sph.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main([str(a) for a in args])
+        except SystemExit as stop:  # argparse's own refusals
+            code = stop.code
+    return subprocess.CompletedProcess(["warp_sph", *map(str, args)], code, out.getvalue(), err.getvalue())
+
+
 @pytest.fixture(params=DEVICES)
 def device(request):
     """A Warp device name: ``cpu``, plus ``cuda:0`` when a GPU is present."""

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import yaml
 
-from tests.conftest import REPO, run_cli
+from tests.conftest import REPO, main_cli, run_cli
 from warp_sph.cli import main
 from warp_sph.scene import SceneError, load_scene
 from warp_sph.simulation import Simulation
@@ -154,11 +154,11 @@ BAD = [
 
 @pytest.mark.parametrize("change,key_path,words", BAD, ids=[b[1] + ":" + b[2][:20] for b in BAD])
 def test_bad_scene_is_refused_with_key_path(tmp_path, change, key_path, words):
-    """As a user runs it: the process exits 2 with one line naming the file, the key path and the problem,
-    and writes nothing (the scene's output directory is not created)."""
+    """The command line (in process: ``main_cli``) exits 2 with one line naming the file, the key path and the
+    problem, and writes nothing (the scene's output directory is not created)."""
     data = _set(TINY, *change)
     scene = _write(tmp_path, data)
-    r = run_cli(scene, "--device", "cpu", timeout=120)
+    r = main_cli(scene, "--device", "cpu")
     assert r.returncode == 2, r.stdout + r.stderr
     err = r.stderr
     assert err.startswith("error: ") and f"{scene}: {key_path}" in err and words in err, err
@@ -183,7 +183,7 @@ def test_bad_scene_is_refused_with_key_path(tmp_path, change, key_path, words):
 def test_bad_command_line_values_are_refused(tmp_path, args, words):
     """Bad option values: exit 2, a message naming the option and the value, nothing written."""
     scene = _write(tmp_path, TINY)
-    r = run_cli(scene, "--device", "cpu", *args, timeout=120)
+    r = main_cli(scene, "--device", "cpu", *args)
     assert r.returncode == 2 and words in r.stderr, r.stderr
     assert "Traceback" not in r.stderr
     assert not (tmp_path / "out").exists()
@@ -211,7 +211,7 @@ def test_scene_too_large_for_memory_is_refused_before_allocating(tmp_path):
 )
 def test_bad_file_is_refused(tmp_path, text, words):
     scene = _write(tmp_path, text)
-    r = run_cli(scene, timeout=120)
+    r = main_cli(scene)
     assert r.returncode == 2 and words in r.stderr and str(scene) in r.stderr and "Traceback" not in r.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["scene.yaml"]  # nothing written
 
