@@ -217,11 +217,10 @@ def test_resume_continues_the_motion(tmp_path):
 def test_mixer_paddle_turns_and_the_water_resists():
     """The shipped mixer (a paddle from a mesh, rotating) at a coarse spacing (dp = 0.025 m, 3,768 fluid and 224
     paddle particles): the paddle displaces the water it overlaps (no fluid particle inside it), its particles
-    turn by omega t about the axis, and past the start-up transient (t in [0.1, 0.2] s) the water's moment on it
-    about the axis opposes the rotation (measured -0.59 to -0.33 N m at the six samples) while the side forces
-    cancel by symmetry (below 4e-4 N measured) and the vertical one is about its buoyancy (24-35 N measured,
-    acoustic noise included; rho g V = 22 N for the mesh's volume, and the coarse particles' extent adds to
-    it)."""
+    turn by omega t about the axis, and past the start-up transient (t = 0.10, 0.12, 0.14 s) the water's moment on
+    it about the axis opposes the rotation (measured -0.59, -0.37, -0.36 N m) while the side forces cancel by
+    symmetry (below 4e-4 N measured) and the vertical one is about its buoyancy (35, 26, 24 N measured, acoustic
+    noise included; rho g V = 22 N for the mesh's volume, and the coarse particles' extent adds to it)."""
     from warp_sph import geometry
     from warp_sph.probes import Probes
     from warp_sph.references import scene_file
@@ -241,7 +240,7 @@ def test_mixer_paddle_turns_and_the_water_resists():
     assert np.allclose(x, x0 @ rot.T, atol=1e-6)
     probes = Probes(sim)
     samples = []
-    for k in range(5, 11):
+    for k in range(5, 8):
         sim.advance_to(0.02 * k)
         samples.append(dict(zip(probes.names, probes.sample(), strict=True)))
     moments = [s["paddle_Mz"] for s in samples]

@@ -22,8 +22,8 @@ HAVE_MPI = MPIEXEC is not None and importlib.util.find_spec("mpi4py") is not Non
 needs_mpi = pytest.mark.skipif(not HAVE_MPI, reason="needs mpi4py and mpiexec: pip install -e '.[mpi]'")
 
 A = 0.05715  # the dam break's column width a [m]
-# The decomposed dam breaks' spacing: a/10 by default (on 1, 2 and 3 ranks over 0.1 s the cuts move 8 and 49
-# times, and the three runs take about 50 s), and the first resolution, a/20, in the slow suite.
+# The decomposed dam breaks' spacing: a/10 by default (on 1, 2 and 3 ranks over 0.06 s the cuts move 14 and 27
+# times, and the three runs take about 40 s), and the first resolution, a/20, in the slow suite.
 SPACINGS = [pytest.param(A / 10, id="a/10"), pytest.param(A / 20, id="a/20", marks=pytest.mark.slow)]
 
 
@@ -34,12 +34,12 @@ def _cli(ranks, *args, timeout=600):
     return subprocess.run(cmd, capture_output=True, text=True, env=CLI_ENV, timeout=timeout)
 
 
-def _dam_break(tmp_path, spacing=A / 20, end=0.2):
-    """The shipped 2D dam break at ``spacing``, with front and mass probes, VTK frames every 0.05 s."""
+def _dam_break(tmp_path, spacing=A / 20, end=0.2, fps=20):
+    """The shipped 2D dam break at ``spacing``, with front and mass probes, VTK frames at ``fps``."""
     data = yaml.safe_load((SCENES / "dam_break_2d.yaml").read_text())
     data["particle_spacing"] = spacing
     data["time"]["end"] = end
-    data["output"] = {"fps": 20, "formats": ["vtk"], "probe_fps": 200}
+    data["output"] = {"fps": fps, "formats": ["vtk"], "probe_fps": 200}
     data["probes"] = [{"type": "front", "axis": "x"}, {"type": "mass"}, {"type": "force", "body": "boundary_0"}]
     return _scene_file(tmp_path, "scene", data)
 
@@ -130,9 +130,11 @@ def test_more_ranks_than_cell_slabs_is_refused():
 def test_one_two_and_three_ranks_give_the_same_dam_break(tmp_path, spacing):
     """Reference: the one-rank run. Every rank bins on the one-rank grid's own cells and sums each particle's
     neighbours in the same (cell, id) order, so 2 and 3 ranks give the one-rank run bit for bit: every probe
-    sample (front, mass: no particle lost or doubled) and every particle of the last frame, after 0.1 s at
-    a/10 and 0.2 s at a/20."""
-    runs = _runs(tmp_path, _dam_break(tmp_path, spacing, 0.1 if spacing > A / 15 else 0.2), (1, 2, 3))
+    sample (front, mass: no particle lost or doubled) and every particle of the last frame, after 0.06 s at
+    a/10 (frames every 0.02 s) and 0.2 s at a/20."""
+    coarse = spacing > A / 15
+    scene = _dam_break(tmp_path, spacing, 0.06 if coarse else 0.2, fps=50 if coarse else 20)
+    runs = _runs(tmp_path, scene, (1, 2, 3))
     one = _probes(runs[1])
     info1 = json.loads((runs[1] / "run.json").read_text())
     x1 = _last_frame(runs[1])
@@ -179,9 +181,10 @@ def _last_frame(out):
 @needs_mpi
 @pytest.mark.parametrize("spacing", SPACINGS)
 def test_a_two_rank_run_resumes_on_two_ranks_and_on_one(tmp_path, spacing):
-    """A checkpoint of two ranks continues on two ranks or on one exactly as the uninterrupted run does."""
-    end, stop = 0.15, 0.1
-    scene = _dam_break(tmp_path, spacing, end)
+    """A checkpoint of two ranks continues on two ranks or on one exactly as the uninterrupted run does (frames
+    and checkpoints every 0.025 s, stopped at the second, resumed to 0.075 s)."""
+    end, stop = 0.075, 0.05
+    scene = _dam_break(tmp_path, spacing, end, fps=40)
     full, part = tmp_path / "full", tmp_path / "part"
     assert _cli(2, scene, "--out", full).returncode == 0
     r = _cli(2, scene, "--out", part, "--end-time", stop, "--checkpoint-every", "1f")
@@ -274,7 +277,7 @@ def test_escaped_particles_on_two_ranks_as_on_one(tmp_path):
 def test_a_moving_paddle_on_two_ranks_as_on_one(tmp_path):
     """A paddle oscillating in a flume (sinusoid, Adami walls: the wall's own acceleration in their
     pressure), cut across by 2 ranks: fluid frames, the walls' frames and the force on the paddle are the
-    one-rank run's bit for bit over 0.1 s."""
+    one-rank run's bit for bit over 0.05 s."""
     import pyvista as pv
 
     data = {
@@ -301,8 +304,8 @@ def test_a_moving_paddle_on_two_ranks_as_on_one(tmp_path):
             },
         ],
         "probes": [{"type": "force", "body": "paddle"}],
-        "time": {"end": 0.1},
-        "output": {"fps": 20, "formats": ["vtk"], "probe_fps": 200},
+        "time": {"end": 0.05},
+        "output": {"fps": 40, "formats": ["vtk"], "probe_fps": 400},
     }
     got = {}
     for ranks, out in _runs(tmp_path, _scene_file(tmp_path, "paddle", data), (1, 2)).items():

@@ -26,7 +26,10 @@ def _still_water(dp, depth=0.3, width=0.3):
     )
 
 
-@pytest.mark.parametrize("dp", [0.015, 0.3 / 20.5], ids=["H/20", "H/20.5"])
+# H/20.5 (the lattice's own mass) runs in the slow suite, to keep the default run within its 10 minutes.
+@pytest.mark.parametrize(
+    "dp", [pytest.param(0.015, id="H/20"), pytest.param(0.3 / 20.5, id="H/20.5", marks=pytest.mark.slow)]
+)
 def test_still_water_stays_still_and_hydrostatic(dp, device):
     """Tank of depth H = 0.3 m at dp = H/20, and at dp = H/20.5, which the block fills with 20 layers at H/20:
     the mass must be rho0 times that lattice's cell, 5 % more than rho0 dp^2 (measured per-particle mean error

@@ -56,6 +56,7 @@ def test_hydrostatic_tank_ci(device, tmp_path):
     assert x[:, 0].min() > 0.0 and x[:, 0].max() < 0.4 and x[:, 1].min() > 0.0
 
 
+@pytest.mark.slow  # 105 s of the default run's 10 minutes; the dp = 0.04 m validation below is slow too
 def test_spheric2_writes_gauges_ci(tmp_path):
     """SPHERIC Test 2 at a very coarse dp = 0.1 m to t = 1.5 s against the MARIN experiment: the run completes
     without an escaped particle, probes.csv holds the four height gauges and the two wall sensors (filtered
