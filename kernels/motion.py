@@ -77,6 +77,15 @@ class BodyMotions:
 
 
 @wp.func
+def _row_before(m: BodyMotions, first: int, t: wp.float64):
+    """The last row at or before t of the table starting at ``first``, for table_t[first] <= t < its last time."""
+    j = first
+    while m.table_t[j + 1] <= t:
+        j += 1
+    return j
+
+
+@wp.func
 def _table_at(m: BodyMotions, k: int, t: wp.float64):
     """A table's displacement at t, linearly interpolated and held at its ends (numpy.interp)."""
     first, n = m.first_row[k], m.rows[k]
@@ -84,9 +93,7 @@ def _table_at(m: BodyMotions, k: int, t: wp.float64):
         return m.table_x[first]
     if t >= m.table_t[first + n - 1]:
         return m.table_x[first + n - 1]
-    j = first
-    while m.table_t[j + 1] <= t:
-        j += 1
+    j = _row_before(m, first, t)
     s = (t - m.table_t[j]) / (m.table_t[j + 1] - m.table_t[j])
     return m.table_x[j] + s * (m.table_x[j + 1] - m.table_x[j])
 
@@ -97,9 +104,7 @@ def _table_velocity(m: BodyMotions, k: int, t: wp.float64):
     first, n = m.first_row[k], m.rows[k]
     out = wp.vec3d(wp.float64(0.0))
     if t >= m.table_t[first] and t < m.table_t[first + n - 1]:
-        j = first
-        while m.table_t[j + 1] <= t:
-            j += 1
+        j = _row_before(m, first, t)
         out = (m.table_x[j + 1] - m.table_x[j]) / (m.table_t[j + 1] - m.table_t[j])
     return out
 

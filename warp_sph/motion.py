@@ -213,13 +213,6 @@ class Motion:
                     x = np.zeros(3)
                     x[: m.d] = row[1 : 1 + m.d]
                     table_x.append(x)
-        if not motions:
-            for key, value in (("kind", 0), ("start", 0.0), ("first_row", 0), ("rows", 0)):
-                rows[key].append(value)
-            for key in ("velocity", "axis", "centre"):
-                rows[key].append(np.zeros(3))
-            for key in ("amplitude", "angular_frequency", "phase", "rate"):
-                rows[key].append(0.0)
         p = km.BodyMotions()
         for key in ("kind", "first_row", "rows"):
             setattr(p, key, wp.array(np.array(rows[key], dtype=np.int32), dtype=int, device=device))
