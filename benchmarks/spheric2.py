@@ -63,21 +63,62 @@ def mean_neighbours(sim, sample=20000):
     return float(count[pick].mean())
 
 
-def bench_warp_sph(dp, ratio, integrator, device, steps, warmup, profile_steps):
+def rates_occupancy(sim, device):
+    """Registers per thread of the scheme's rates kernel and the theoretical occupancy they allow (resident warps
+    over the SM's 64; 65,536 registers per SM, allocated per warp in units of 256), or (None, None) on the CPU."""
+    if not device.is_cuda:
+        return None, None
+    from warp_sph.kernels.neighbours import neighbour_kernel
+
+    spec = sim.scheme.rates_pass
+    block = spec.block_dim or 256
+    kernel = neighbour_kernel(spec, bool(sim.scheme.cells.grid.periodic))
+    regs = wp.get_cuda_kernel_properties(kernel, device, block_dim=block)["register_count"]
+    per_warp = -(-regs * 32 // 256) * 256
+    warps_per_block = block // 32
+    blocks = min(32, (65536 // per_warp) // warps_per_block)
+    return regs, min(64, blocks * warps_per_block) / 64
+
+
+def bench_warp_sph(dp, ratio, integrator, device, steps, warmup, profile_steps, scheme="wcsph", lists=None):
+    """One warp_sph row; ``lists`` (DFSPH): True passes over neighbour lists, False over the cells, None the
+    device's default (``warp_sph.schemes.dfsph.LIST_DEVICES``)."""
+    import warp_sph.schemes.dfsph as dfsph
     from warp_sph.scene import load_scene
     from warp_sph.simulation import Simulation
+
+    default_lists = dfsph.LIST_DEVICES
+    if lists is not None:
+        dfsph.LIST_DEVICES = ("cpu", "cuda") if lists else ()
 
     scene = load_scene(ROOT / "scenes" / "dam_break_3d.yaml")
     scene.particle_spacing = dp
     scene.solver.smoothing_ratio = ratio
-    scene.solver.integrator = integrator
+    scene.solver.scheme = scheme
+    if scheme == "wcsph":
+        scene.solver.integrator = integrator
     before = _mem_used(device)
     t0 = time.perf_counter()
     sim = Simulation(scene, device=device)
+    dfsph.LIST_DEVICES = default_lists
     wp.synchronize_device(device)
     setup = time.perf_counter() - t0
     after = _mem_used(device)
-    elapsed = timed_steps(sim.step, device, steps, warmup)
+    for _ in range(warmup):
+        sim.step()
+    t_start = sim.time
+    if scheme == "dfsph":
+        sim.scheme.totals = dict.fromkeys(sim.scheme.totals, 0)  # the timed steps' iterations only
+    per_step = []  # DFSPH: each timed step's density iterations (its step reads them back anyway)
+
+    def step():
+        sim.step()
+        if scheme == "dfsph":
+            per_step.append(sim.scheme.last["iterations"])
+
+    elapsed = timed_steps(step, device, steps, 0)
+    simulated = sim.time - t_start
+    stats = sim.scheme.stats() if scheme == "dfsph" else {}
     from warp_sph.schemes.base import StageTimer
 
     sim.scheme.timer = StageTimer(device)
@@ -86,12 +127,23 @@ def bench_warp_sph(dp, ratio, integrator, device, steps, warmup, profile_steps):
     stages = {k: 1e3 * v / profile_steps for k, v in sim.scheme.timer.seconds.items()}
     sim.scheme.timer = StageTimer()
     n = sim.n_fluid + sim.n_boundary
+    neighbours = mean_neighbours(sim)
+    regs, occupancy = rates_occupancy(sim, device) if scheme == "wcsph" else (None, None)
     return {
-        "code": f"warp_sph {integrator}, h/dp {ratio:g}",
+        "code": f"warp_sph {integrator}, h/dp {ratio:g}"
+        if scheme == "wcsph"
+        else f"warp_sph DFSPH {'lists' if sim.scheme.listed else 'cells'}, h/dp {ratio:g}",
+        "scheme": scheme,
+        "stages_ms": stages,
+        "mean_dt_s": simulated / steps,
+        "wall_per_sim_s": elapsed / simulated,
+        "iterations": stats.get("mean_iterations"),
+        "divergence_iterations": stats.get("mean_divergence_iterations"),
+        "iterations_per_step": per_step,
         "particles": n,
         "fluid": sim.n_fluid,
         "boundary": sim.n_boundary,
-        "neighbours": mean_neighbours(sim),
+        "neighbours": neighbours,
         "ms_per_step": 1e3 * elapsed / steps,
         "ms_neighbours": stages.get("neighbours"),
         "ms_forces": stages.get("forces"),
@@ -102,6 +154,12 @@ def bench_warp_sph(dp, ratio, integrator, device, steps, warmup, profile_steps):
         # What the arrays' sizes add up to (Simulation.device_bytes): known on the CPU too, where no pool reports.
         "accounted_bytes_per_particle": sim.device_bytes / n,
         "cells_per_support": sim.scheme.cells.cells_per_support,
+        # Fluid pairs per second in the forces stage (each particle's neighbours, itself included).
+        "pairs_per_s": n * neighbours / (1e-3 * stages["forces"])
+        if stages.get("forces") and scheme == "wcsph"
+        else None,
+        "rates_registers": regs,
+        "rates_occupancy": occupancy,
         "setup_s": setup,
     }
 
@@ -149,6 +207,8 @@ def main(argv=None):
     p.add_argument("--profile-steps", type=int, default=20, help="synchronised steps for the stage split")
     p.add_argument("--no-compare", action="store_true", help="skip the other integrator and example_sph")
     p.add_argument("--json", help="also write the table as JSON to this file")
+    p.add_argument("--dfsph-steps", type=int, default=0, help="also time this many DFSPH steps of the same case")
+    p.add_argument("--dfsph-both-loops", action="store_true", help="DFSPH over neighbour lists and over the cells")
     p.add_argument(
         "--cells-per-support", type=int, choices=(1, 2, 3), help="cell width support/K instead of the device's choice"
     )
@@ -167,6 +227,9 @@ def main(argv=None):
         other = "symplectic" if args.integrator == "verlet" else "verlet"
         rows.append(bench_warp_sph(args.dp, args.smoothing_ratio, other, *bench, args.profile_steps))
         rows.append(bench_example_sph(rows[0]["particles"], *bench))
+    for lists in ((True, False) if args.dfsph_both_loops else (None,)) if args.dfsph_steps else ():
+        dfsph_bench = (device, args.dfsph_steps, 2, 3)
+        rows.append(bench_warp_sph(args.dp, args.smoothing_ratio, None, *dfsph_bench, scheme="dfsph", lists=lists))
     print(
         f"SPHERIC Test 2, dp = {args.dp} m, {args.steps} steps after {args.warmup} warm-up, on {device} "
         f"({device.name}), cells of support/{rows[0]['cells_per_support']}"
@@ -208,6 +271,23 @@ def main(argv=None):
         f"ratio to DualSPHysics 5.4 on an H100 at dp = 0.006 ({DUALSPHYSICS_H100:.3g} particle-steps/s): "
         f"{best / DUALSPHYSICS_H100:.2f}"
     )
+    for r in rows:
+        if r.get("pairs_per_s"):
+            print(
+                f"{r['code']}: forces stage {r['pairs_per_s']:.3g} pairs/s; rates kernel "
+                f"{_fmt(r.get('rates_registers'), 'd')} registers/thread, theoretical occupancy "
+                f"{_fmt(r.get('rates_occupancy'), '.0%')}"
+            )
+    print("time to solution (same case): dt, wall seconds per simulated second; DFSPH's iterations per step")
+    for r in rows:
+        if r.get("scheme"):
+            its = ""
+            if r["iterations"] is not None:
+                its = f", {r['iterations']:.1f} density / {r['divergence_iterations']:.1f} divergence iterations"
+                its += f" (density per step: {' '.join(map(str, r['iterations_per_step']))})"
+            print(f"{r['code']}: dt {r['mean_dt_s']:.3e} s, {r['wall_per_sim_s']:.1f} wall-s per sim-s{its}")
+        if r.get("scheme") == "dfsph":
+            print(f"{r['code']} stages [ms/step]: " + ", ".join(f"{k} {v:.2f}" for k, v in r["stages_ms"].items()))
     if args.json:
         out = {"device": device.name, "dp": args.dp, "smoothing_ratio": args.smoothing_ratio, "rows": rows}
         pathlib.Path(args.json).write_text(json.dumps(out, indent=2))

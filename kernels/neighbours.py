@@ -35,6 +35,11 @@ from warp_sph.kernels.smoothing import kernel_grad
 
 wp.set_module_options({"enable_backward": False})
 
+# Neighbour loops compile with CUDA's fast math (approximate division and square root, denormals flushed): a pair
+# costs several divisions, and IEEE division is a multi-instruction sequence on the GPU. The CPU ignores the option,
+# so CPU results do not change; GPU results stay within the CPU/GPU agreement bounds (benchmarks/agreement.py).
+LOOP_OPTIONS = {"fast_math": True}
+
 
 @wp.kernel
 def bin_particles(
@@ -240,7 +245,7 @@ def neighbour_kernel(spec: NeighbourPass, periodic: bool):
         finish(i, q, consts, rec, inputs, outputs)
 
     name = spec.name + ("_periodic" if periodic else "")
-    return wp.kernel(neighbour_loop, name=name, module="unique", enable_backward=False)
+    return wp.kernel(neighbour_loop, name=name, module="unique", enable_backward=False, module_options=LOOP_OPTIONS)
 
 
 def launch(spec: NeighbourPass, cells, reach, consts, rec, inputs, outputs, device):
@@ -467,7 +472,7 @@ def listed_kernel(spec: NeighbourPass, periodic: bool):
         finish(i, q, consts, rec, inputs, outputs)
 
     name = spec.name + "_listed" + ("_periodic" if periodic else "")
-    return wp.kernel(listed_loop, name=name, module="unique", enable_backward=False)
+    return wp.kernel(listed_loop, name=name, module="unique", enable_backward=False, module_options=LOOP_OPTIONS)
 
 
 def launch_listed(spec: NeighbourPass, cells, neighbours, consts, rec, inputs, outputs, device):

@@ -3,8 +3,9 @@
 Each kernel is written as ``W(r, h) = alpha_d / h^d * f(q)`` with ``q = r / h``. The device code evaluates
 only the shape ``f(q)`` and ``df/dq``; the normalisation ``alpha_d`` (exact values, see
 ``warp_sph.kernels_table``) is computed once on the host and passed in :class:`KernelParams`, so one
-compiled function serves every kernel and dimension (a uniform branch on the shape id costs nothing
-measurable on a GPU, while a generic variant per kernel would multiply compile time).
+compiled function serves every kernel and dimension. The GPU's rates pass fixes the shape at compile time
+(:func:`kernel_dwdr_fixed`): there the branch on the shape id cost 6-7 % of the pass (H200, SPHERIC Test 2 at
+dp = 0.006 m, fast math); on the CPU one variant for every kernel saves compile time.
 
 Shapes (q = r/h):
     LUCY            (1 + 3q)(1 - q)^3,                         q < 1   (Lucy 1977)
@@ -143,6 +144,13 @@ def kernel_dwdr(k: KernelParams, r: float):
     if r >= k.support:
         return 0.0
     return k.norm / k.h * shape_derivative(k.shape, r / k.h)
+
+
+@wp.func
+def kernel_dwdr_fixed(k: KernelParams, r: float, shape: int):
+    """dW/dr [1/m^(d+1)] for r below the support, with ``shape`` a compile-time constant (``wp.static``), so the
+    shape's branch folds away; ``k.shape`` must be that shape."""
+    return k.norm / k.h * shape_derivative(shape, r / k.h)
 
 
 @wp.func

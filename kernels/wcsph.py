@@ -49,7 +49,7 @@ from warp_sph.kernels.constants import (
     xyz,
 )
 from warp_sph.kernels.neighbours import NeighbourPass
-from warp_sph.kernels.smoothing import kernel_dwdr, kernel_w
+from warp_sph.kernels.smoothing import kernel_dwdr, kernel_dwdr_fixed, kernel_w
 
 wp.set_module_options({"enable_backward": False})
 
@@ -113,10 +113,12 @@ def laminar_factor(consts: SphConstants, rho_i: float, rho_j: float, r: float, r
 
 
 @functools.cache
-def rates_pass(diffusion: int, viscosity: int, wall: int) -> NeighbourPass:
+def rates_pass(diffusion: int, viscosity: int, wall: int, shape: int | None = None) -> NeighbourPass:
     """The rates pass with the scheme options fixed at compile time (``constants.DIFFUSION_*``,
-    ``VISCOSITY_*``, ``WALL_*``). Records must be packed by ``pack_records``; ``reach[0]`` is how far they
-    moved since they were binned."""
+    ``VISCOSITY_*``, ``WALL_*``, and the kernel's shape id of ``smoothing``, or None to read it at run time).
+    Records must be packed by ``pack_records``; ``reach[0]`` is how far they moved since they were binned."""
+    fixed_shape = shape is not None
+    shape_id = shape if fixed_shape else 0
     diffusive = diffusion != DIFFUSION_NONE
     fourtakas = diffusion == DIFFUSION_FOURTAKAS
     artificial = viscosity == VISCOSITY_ARTIFICIAL
@@ -161,7 +163,10 @@ def rates_pass(diffusion: int, viscosity: int, wall: int) -> NeighbourPass:
         rhoi = q.rho
         rhoj = wp.abs(aj[3])
         r = wp.sqrt(r2)
-        dw = kernel_dwdr(consts.kernel, r)
+        if wp.static(fixed_shape):
+            dw = kernel_dwdr_fixed(consts.kernel, r, wp.static(shape_id))  # r2 < support^2: inside the support
+        else:
+            dw = kernel_dwdr(consts.kernel, r)
         grad = rij * (dw / r)
         # Wall records hold the wall's own velocity (zero at rest).
         vij = q.v - xyz(bj)
@@ -213,6 +218,7 @@ def rates_pass(diffusion: int, viscosity: int, wall: int) -> NeighbourPass:
 
     names = {0: "none", 1: "molteni", 2: "fourtakas"}
     name = f"rates_{names[diffusion]}_{'laminar' if laminar else 'artificial'}{'_adami' if adami_laminar else ''}"
+    name += f"_shape{shape}" if fixed_shape else ""
     # 128 threads: more resident blocks per SM for this register-heavy loop.
     return NeighbourPass(
         name, RatesInputs, RatesOutputs, begin, pair, finish, block_dim=128, boundary_sees_fluid_only=True

@@ -153,6 +153,34 @@ def test_dry_rows_skipped_exactly(device, tmp_path):
     assert float(s._dt_bound.numpy()[0]) == dt
 
 
+@pytest.mark.parametrize("kernel", ["wendland_c2", "cubic_spline"])
+def test_fixed_shape_rates_equal_run_time_shape(kernel, device, tmp_path):
+    """The rates pass with the kernel's shape compiled in (the GPU's, ``rates_pass(..., shape)``) gives the rates
+    of the pass that reads the shape at run time (the CPU's): dW/dr = norm / h f'(r / h) either way, so they
+    agree: bit for bit on the CPU, where the two compile to the same arithmetic (measured), and on the GPU to
+    fp32 round-off of the sums, 1e-6 of the largest value (the compiler may order the folded arithmetic
+    otherwise). The cubic spline has a branch at q = 1 that the Wendland kernel lacks."""
+    from warp_sph.kernels import wcsph as kw
+    from warp_sph.schemes.wcsph import scheme_options
+
+    data = _set(TINY, "solver", dict(TINY["solver"], sound_speed=10.0, kernel=kernel, smoothing_ratio=1.5))
+    sim = Simulation(load_scene(data, base_dir=tmp_path), device=device)
+    _disordered(sim)
+    s = sim.scheme
+    options = scheme_options(sim.scene.solver)
+    results = []
+    for shape in (None, int(s.consts.kernel.shape)):
+        s.rates_pass = kw.rates_pass(*options, shape)
+        results.append(_device_rates(sim))
+    for a, b in zip(results[0], results[1], strict=True):
+        scale = np.abs(np.asarray(a)).max()
+        assert scale > 0.0
+        if device == "cpu":
+            assert np.array_equal(a, b)
+        else:
+            assert np.abs(np.asarray(a) - np.asarray(b)).max() <= 1e-6 * scale
+
+
 @pytest.mark.parametrize(
     "option", [{}, {"viscosity_model": "laminar", "boundary_model": "adami"}], ids=["dynamic", "adami"]
 )

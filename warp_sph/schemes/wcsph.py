@@ -157,7 +157,9 @@ class Wcsph(Scheme):
         super().__init__(model, scene, device, capacity, bounds, align)
         cfg = scene.solver
         diffusion, viscosity, wall = scheme_options(cfg)
-        self.rates_pass = kw.rates_pass(diffusion, viscosity, wall)
+        # The GPU compiles the kernel's shape into the rates pass (7 % of the pass); the CPU keeps one variant.
+        shape = int(self.consts.kernel.shape) if self.device.is_cuda else None
+        self.rates_pass = kw.rates_pass(diffusion, viscosity, wall, shape)
         self.wall_force_pass = kw.wall_force_pass(viscosity, wall)  # built here, compiled on first use
         self.adami = wall == kc.WALL_ADAMI
         self.shifting = cfg.shifting > 0.0
