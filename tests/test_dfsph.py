@@ -158,6 +158,31 @@ def test_dam_break_front_against_koshizuka_oka(device):
     assert np.max(np.abs(z_df / z_wc - 1.0)) < 0.03
 
 
+def test_first_step_starts_from_the_hydrostatic_pressure(device):
+    """The first step's density solve starts from the still water's pressure (``Model.p_hydrostatic``, p = rho0 g
+    depth, as stiffness p / rho0^2, WARM_START's half of it like any step's warm start) instead of none. The dam
+    break at a/40 (h = 1.3 dp, a column 40 particles deep) took its first three steps at the 100-iteration cap
+    from no pressure (measured 100, 100, 100, 2); from the hydrostatic pressure 100, 27, 2, 2. Bound on the first
+    four steps' sum: 200 (measured 131; 302 without). The start is the pressure by id: fluid at its depth below its
+    block's top, walls under water at theirs, dry walls none."""
+    data = yaml.safe_load(scene_file("dam_break_2d").read_text())
+    data["solver"] = {"scheme": "dfsph", "kernel": "wendland_c2", "smoothing_ratio": 1.3}
+    data["particle_spacing"] = A / 40
+    data["output"]["formats"] = []
+    sim = Simulation(load_scene(data), device=device)
+    m = sim.model
+    depth = m.p_hydrostatic / (m.rho0 * np.linalg.norm(m.gravity))
+    fluid_top = m.x[: m.n_fluid, 1].max() + 0.5 * m.dp  # the block's top
+    assert np.allclose(depth[: m.n_fluid], fluid_top - m.x[: m.n_fluid, 1], atol=1e-5)
+    assert depth[m.n_fluid :].max() > 0.0 and depth[m.n_fluid :].min() == 0.0
+    iterations = []
+    for _ in range(4):
+        sim.step()
+        iterations.append(sim.scheme.last["iterations"])
+    print(iterations)
+    assert sum(iterations) < 200
+
+
 def test_run_summary_and_blow_up_speak_of_dfsph_not_a_sound_speed():
     """DFSPH has no sound speed: run.json's summary carries no sound_speed or max_mach (WCSPH's does) but the
     solver's iterations, and a blow-up names DFSPH's knobs (cfl, dt_max, max_iterations), not c0."""

@@ -161,6 +161,7 @@ def test_fixed_shape_rates_equal_run_time_shape(kernel, device, tmp_path):
     fp32 round-off of the sums, 1e-6 of the largest value (the compiler may order the folded arithmetic
     otherwise). The cubic spline has a branch at q = 1 that the Wendland kernel lacks."""
     from warp_sph.kernels import wcsph as kw
+
     from warp_sph.schemes.wcsph import scheme_options
 
     data = _set(TINY, "solver", dict(TINY["solver"], sound_speed=10.0, kernel=kernel, smoothing_ratio=1.5))

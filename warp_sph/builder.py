@@ -432,6 +432,8 @@ def build(scene: Scene) -> Model:
         depth_b = np.where(cover, np.maximum(depth_b, hi[up] - bnd[:, up]), depth_b)
     rho_b = np.where(depth_b > 0.0, model.hydrostatic_density(depth_b), rho0)
     model.rho = np.concatenate([rho_f, rho_b]).astype(np.float32)
+    depth = np.maximum(np.concatenate([top - fluid[:, up], depth_b]), 0.0)
+    model.p_hydrostatic = (rho0 * float(np.linalg.norm(g3)) * depth).astype(np.float32)
     model.geometry_log = log
     # Each boundary's particle ids [first, end): boundary particles follow the fluid.
     model.bodies = {name: (len(fluid) + first, len(fluid) + end) for name, first, end in bodies}

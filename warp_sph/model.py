@@ -46,6 +46,10 @@ class Model:
             block whose lattice cell is not the fluid's mean (its starting density), for the run's log.
         bodies: Boundary name -> its particles' id range (first, end), for force probes.
         swept: (lower, upper) corners (3,) of every place moving walls reach by time.end [m], or None.
+        p_hydrostatic: (n,) float32 rho0 |g| depth [Pa] of every particle at the start, by id: a fluid particle's
+            depth below its block's top, a wall particle's below the fluid above it (0 where none is); the
+            hydrostatic part of ``rho`` (a velocity field's own pressure not included). DFSPH's first step starts
+            its density solve from it.
     """
 
     x: np.ndarray
@@ -71,6 +75,7 @@ class Model:
     geometry_log: list = None
     bodies: dict = None
     swept: tuple = None
+    p_hydrostatic: np.ndarray = None
 
     @property
     def n(self) -> int:

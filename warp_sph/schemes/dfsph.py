@@ -192,6 +192,17 @@ class Dfsph(Scheme):
         self.kappa_sum = wp.zeros((2, n), dtype=float, device=dev)
         # By particle id, over steps: the last step's stiffness sums (the warm start, the pressure output).
         self.kappa_by_id = wp.zeros((2, model.n), dtype=float, device=dev)
+        if model.p_hydrostatic is not None:
+            # The first step warm-starts from the still water's pressure (p = rho^2 k), as if a step before it had
+            # solved it. A deep column starting from no pressure took its first steps at the 100-iteration cap.
+            # Measured, density iterations of the first steps: the 2D dam break at a/80 100 six times, then 6 ->
+            # 100, 11, then 2; at a/40 100, 100, 100, 2 -> 100, 27, 2, 2; the still tank at H/20 4, 26, 9 -> 2, 15,
+            # 20. The dam break's first step stays at the cap: its column's face starts at the hydrostatic
+            # pressure, which the face's release takes away. Starting from all of it (not WARM_START's half) gave
+            # the dam breaks 100, 8 and 100, 12, but the still tank's deepest probe 4.6 % (bound 4 %).
+            start = np.zeros((2, model.n), dtype=np.float32)
+            start[kd.DENSITY_SOLVER] = model.p_hydrostatic / np.float32(model.rho0**2)
+            self.kappa_by_id.assign(start)
         self.wall_rho_by_id = wp.zeros(model.n, dtype=float, device=dev)
         self.wall_rho = wp.zeros(n, dtype=float, device=dev)
         self._pressure = wp.zeros(n, dtype=float, device=dev)
