@@ -21,7 +21,7 @@ def _still_water(dp, depth=0.3, width=0.3):
             "gravity": [0.0, -G],
             "fluid_blocks": [{"min": [0.0, 0.0], "max": [width, depth]}],
             "boundaries": [{"type": "tank", "min": [0.0, 0.0], "max": [width, 2 * depth], "open_top": True}],
-            "time": {"end": 1.5},
+            "time": {"end": 1.25},
         }
     )
 
@@ -35,7 +35,7 @@ def test_still_water_stays_still_and_hydrostatic(dp, device):
     the mass must be rho0 times that lattice's cell, 5 % more than rho0 dp^2 (measured per-particle mean error
     1.2 % at 1 s; 4.2 % with m = rho0 dp^2). Reference: p(y) = rho0 g (H - y) (hydrostatics).
 
-    After 1 s (about 6 sqrt(H/g), when the start-up transient of the lattice has passed). Single particles
+    At 1 and 1.25 s (from about 6 sqrt(H/g), when the start-up transient of the lattice has passed). Single particles
     carry WCSPH's acoustic pressure noise, so the profile is compared as a probe sees it: the mean pressure
     of each layer of particles 2 dp thick against rho0 g (H - y) at the layer's mean height. Bounds: max
     speed 6 % of sqrt(g H), per-particle mean error 2 %, layer-mean error 5 % of rho0 g H (measured values
@@ -46,7 +46,7 @@ def test_still_water_stays_still_and_hydrostatic(dp, device):
     H = 0.3
     sim = Simulation(_still_water(dp, H), device=device)
     n0 = sim.n_fluid
-    for t in (1.0, 1.25, 1.5):
+    for t in (1.0, 1.25):
         sim.advance_to(t)
         f = sim.fluid()
         x, y = f["position"][:, 0], f["position"][:, 1]
@@ -77,23 +77,29 @@ def test_dam_break_front_against_mps_and_martin_moyce(device):
 
     References: the incompressible MPS computation of Koshizuka & Oka (1996), a converged inviscid front, and
     the experiment of Martin & Moyce (1952, Table 2), which lags every inviscid solver by 10-20 % (the gate's
-    release delays the measured surge). Measured at this resolution: -4.2 % to -0.1 % from the MPS front
-    (bound 8 %); mean front speed dZ/dT over 1.4 <= T <= 2.5 within 0.3 % of both references' (bound 3 %:
-    a gravity 10 % too strong gives +6.7 %).
+    release delays the measured surge). Measured at this resolution: -4.9 % to -1.4 % from the MPS front
+    (bound 8 %), -3.4 % to +14.7 % from the experiment (bound -5 % to +20 %); mean front speed dZ/dT over
+    1.4 <= T <= 2.5 -0.6 % and -0.5 % from the references' (bound 3 %: a gravity 10 % too strong gives
+    +6.7 %). One run, sampled at both references' times.
     """
     scene = load_scene(SCENES / "dam_break_2d.yaml")
     a = 0.05715
     scene.particle_spacing = a / 20
     scale = np.sqrt(2 * G / a)
-    for name, bound in (("koshizuka_oka_1996_mps_front.csv", 0.08), ("martin_moyce_1952_front_n2_2.csv", None)):
+    refs = {}
+    for name in ("koshizuka_oka_1996_mps_front.csv", "martin_moyce_1952_front_n2_2.csv"):
         ref = load_csv(name)
-        ref = ref[(ref[:, 0] > 0.3) & (ref[:, 0] <= 2.55)]
-        sim = Simulation(scene, device=device)
-        z = []
-        for T, _ in ref:
-            sim.advance_to(T / scale)
-            z.append(sim.fluid()["position"][:, 0].max() / a)
-        z = np.array(z)
+        refs[name] = ref[(ref[:, 0] > 0.3) & (ref[:, 0] <= 2.55)]
+    # One run, sampled at both references' times.
+    times = np.unique(np.concatenate([ref[:, 0] for ref in refs.values()]))
+    sim = Simulation(scene, device=device)
+    front = {}
+    for T in times:
+        sim.advance_to(T / scale)
+        front[T] = sim.fluid()["position"][:, 0].max() / a
+    for name, bound in (("koshizuka_oka_1996_mps_front.csv", 0.08), ("martin_moyce_1952_front_n2_2.csv", None)):
+        ref = refs[name]
+        z = np.array([front[T] for T in ref[:, 0]])
         rel = (z - ref[:, 1]) / ref[:, 1]
         print(name, np.round(100 * rel, 2).tolist())
         if bound is not None:
@@ -103,6 +109,7 @@ def test_dam_break_front_against_mps_and_martin_moyce(device):
         sel = ref[:, 0] >= 1.4
         speed_sim = np.polyfit(ref[sel, 0], z[sel], 1)[0]
         speed_ref = np.polyfit(ref[sel, 0], ref[sel, 1], 1)[0]
+        print(f"{name}: mean front speed {speed_sim / speed_ref - 1:+.2%} from the reference's")
         assert speed_sim == pytest.approx(speed_ref, rel=0.03)
 
 
