@@ -9,7 +9,9 @@ and prints one table: particles (fluid, boundary), mean neighbours, ms per step 
 particle-steps/s (fluid + boundary particles, as DualSPHysics counts them) and device bytes per particle
 (measured from the memory pool on a GPU, and as the arrays add up, `B/acct`, on any device).
 Rows: warp_sph with the chosen integrator, warp_sph with the other one, and example_sph at about the same
-particle count. Imports no exporter (no pxr, no pyvista).
+particle count; with ``--dfsph-steps N``, DFSPH on the same case (time per step, dt, iterations per step, wall
+seconds per simulated second beside WCSPH's). On a GPU it also prints the forces stage's pairs/s and the rates
+kernel's registers and theoretical occupancy. Imports no exporter (no pxr, no pyvista).
 """
 
 import argparse
