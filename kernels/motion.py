@@ -150,7 +150,7 @@ def place_bodies(
         disp = (a * (wp.sin(w * tau + ph) - wp.sin(ph))) * u  # from the initial placement
         if moving:
             vel = (a * w * wp.cos(w * tau + ph)) * u
-            acc = (-a * w * w * wp.sin(w * (t - start) + ph)) * u
+            acc = (-a * w * w * wp.sin(w * tau + ph)) * u
     elif kind == MOTION_ROTATE:
         angle = m.rate[k] * tau
         kx = wp.skew(u)  # Rodrigues: R = I + sin(angle) K + (1 - cos(angle)) K^2

@@ -139,18 +139,18 @@ def kernel_w(k: KernelParams, r: float):
 
 
 @wp.func
+def kernel_dwdr_fixed(k: KernelParams, r: float, shape: int):
+    """dW/dr [1/m^(d+1)] for r below the support and ``k.shape == shape``. Given ``shape`` as a compile-time
+    constant (``wp.static``, the GPU's rates pass), the shape's branch folds away."""
+    return k.norm / k.h * shape_derivative(shape, r / k.h)
+
+
+@wp.func
 def kernel_dwdr(k: KernelParams, r: float):
     """dW/dr [1/m^(d+1)]; non-positive for every kernel offered."""
     if r >= k.support:
         return 0.0
-    return k.norm / k.h * shape_derivative(k.shape, r / k.h)
-
-
-@wp.func
-def kernel_dwdr_fixed(k: KernelParams, r: float, shape: int):
-    """dW/dr [1/m^(d+1)] for r below the support, with ``shape`` a compile-time constant (``wp.static``), so the
-    shape's branch folds away; ``k.shape`` must be that shape."""
-    return k.norm / k.h * shape_derivative(shape, r / k.h)
+    return kernel_dwdr_fixed(k, r, k.shape)
 
 
 @wp.func
