@@ -212,7 +212,10 @@ def main(argv=None):
     p.add_argument("--dfsph-steps", type=int, default=0, help="also time this many DFSPH steps of the same case")
     p.add_argument("--dfsph-both-loops", action="store_true", help="DFSPH over neighbour lists and over the cells")
     p.add_argument(
-        "--cells-per-support", type=int, choices=(1, 2, 3), help="cell width support/K instead of the device's choice"
+        "--cells-per-support",
+        type=int,
+        choices=(1, 2, 3, 4),
+        help="cell width support/K instead of the device's choice (whatever the cell table's size)",
     )
     args = p.parse_args(argv)
     from warp_sph import cells
@@ -222,7 +225,8 @@ def main(argv=None):
     device = wp.get_device(args.device or ("cuda:0" if wp.is_cuda_available() else "cpu"))
     if args.cells_per_support:
         kind = "cuda" if device.is_cuda else "cpu"
-        cells.CELLS_PER_SUPPORT[kind] = (args.cells_per_support,) + cells.CELLS_PER_SUPPORT[kind][-1:]
+        cells.CELLS_PER_SUPPORT[kind] = (args.cells_per_support,)
+        cells.CELLS_PER_PARTICLE[kind] = 32
     bench = (device, args.steps, args.warmup)
     rows = [bench_warp_sph(args.dp, args.smoothing_ratio, args.integrator, *bench, args.profile_steps)]
     if not args.no_compare:

@@ -177,6 +177,20 @@ def row_cells_closed(g: CellGrid, xi: wp.vec3, radius: float, cy: int, cz: int):
 
 
 @wp.func
+def any_fluid(fluid_cells: wp.array[wp.uint32], c0: int, c1: int):
+    """Whether any of the cells [c0, c1) (c1 > c0) holds fluid, by the bit per cell of ``fluid_cells`` (cell c is
+    bit c % 32 of word c / 32)."""
+    for w in range(c0 >> 5, ((c1 - 1) >> 5) + 1):
+        lo = wp.max(c0 - (w << 5), 0)
+        hi = wp.min(c1 - 1 - (w << 5), 31)
+        ones = ~wp.uint32(0)
+        mask = (ones << wp.uint32(lo)) & (ones >> wp.uint32(31 - hi))
+        if (fluid_cells[w] & mask) != wp.uint32(0):
+            return True
+    return False
+
+
+@wp.func
 def row_range_closed(g: CellGrid, cell_start: wp.array[int], xi: wp.vec3, radius: float, cy: int, cz: int):
     """:func:`row_segment` for a grid without periodic axes: one range per row, no wrap-around."""
     c0, c1 = row_cells_closed(g, xi, radius, cy, cz)

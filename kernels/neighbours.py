@@ -12,9 +12,10 @@ at compile time: the closed grid's plain clamped rows, and the periodic grid's w
 images. Kernels are cached by (pass, variant) and each is its own compiled module, so a scene compiles only
 the passes it runs.
 
-Particles are sorted by cell and reordered every step (:func:`bin_particles`, radix sort, then
-:func:`gather_records`), so a row of cells is one contiguous index range. The search reaches ``reach[0]``
-beyond the cut-off, so a pass may run on positions that moved by up to that much since they were binned.
+Particles are sorted by cell and reordered every step (:func:`bin_particles`, a counting sort by
+:func:`scatter_to_cells` and :func:`order_in_cells`, then :func:`gather_records`), so a row of cells is one
+contiguous index range. The search reaches ``reach[0]`` beyond the cut-off, so a pass may run on positions that
+moved by up to that much since they were binned.
 """
 
 import functools
@@ -24,6 +25,7 @@ import warp as wp
 from warp_sph.kernels.constants import Records, SphConstants, pack_records, xyz
 from warp_sph.kernels.grid import (
     CellGrid,
+    any_fluid,
     cell_coord,
     min_image,
     query_range,
@@ -45,46 +47,59 @@ LOOP_OPTIONS = {"fast_math": True}
 def bin_particles(
     grid: CellGrid,
     x: wp.array[wp.vec3],
-    keys_out: wp.array[int],
-    values_out: wp.array[int],
+    cell_out: wp.array[int],
+    slot_out: wp.array[int],
     count_out: wp.array[int],
 ):
-    """Cell id of every particle (the sort key), its index (the sort value), and the count per cell."""
+    """The cell of every particle, its arrival slot in that cell (in no fixed order: the atomic's), and the count
+    per cell (``count_out`` zeroed before the launch; the cell table, which its scan in place then makes the cells'
+    start indices)."""
     i = wp.tid()
     c = cell_coord(grid, x[i])
     cell = c[0] + grid.nx * (c[1] + grid.ny * c[2])
-    keys_out[i] = cell
-    values_out[i] = i
-    wp.atomic_add(count_out, cell, 1)
+    cell_out[i] = cell
+    slot_out[i] = wp.atomic_add(count_out, cell, 1)
 
 
 @wp.kernel
-def key_by_id(ids: wp.array[int], keys_out: wp.array[int], values_out: wp.array[int]):
-    """Each particle's id (the key of the sort that comes before binning) and its index."""
+def scatter_to_cells(cell: wp.array[int], slot: wp.array[int], cell_start: wp.array[int], members_out: wp.array[int]):
+    """Every particle's index into its cell's range of ``members_out``, at its arrival slot."""
     i = wp.tid()
-    keys_out[i] = ids[i]
-    values_out[i] = i
+    members_out[cell_start[cell[i]] + slot[i]] = i
 
 
 @wp.kernel
-def bin_in_order(
-    grid: CellGrid, x: wp.array[wp.vec3], order: wp.array[int], keys_out: wp.array[int], count_out: wp.array[int]
+def order_in_cells(
+    cell: wp.array[int],
+    cell_start: wp.array[int],
+    members: wp.array[int],
+    ids: wp.array[int],
+    by_id: int,
+    n_fluid: int,
+    perm_out: wp.array[int],
+    fluid_cells_out: wp.array[wp.uint32],
 ):
-    """The cell id of the particle ``order[j]`` as key j (its value ``order[j]`` stays), and the count per
-    cell: binning in a given order, so the stable sort by cell keeps that order within each cell."""
-    j = wp.tid()
-    c = cell_coord(grid, x[order[j]])
-    cell = c[0] + grid.nx * (c[1] + grid.ny * c[2])
-    keys_out[j] = cell
-    wp.atomic_add(count_out, cell, 1)
-
-
-@wp.kernel
-def count_fluid(keys: wp.array[int], perm: wp.array[int], ids: wp.array[int], n_fluid: int, count_out: wp.array[int]):
-    """The fluid particles (ids below ``n_fluid``) per cell, from the sorted keys and the permutation."""
+    """Puts each particle at its rank within its cell: by id (``by_id`` 1), else by index, so the order no longer
+    depends on the atomics' arrival order; with ids, sets the bit of every cell that holds fluid (ids below
+    ``n_fluid``) in ``fluid_cells_out`` (zeroed before the launch). Fluid ids come before boundary ones, so a cell
+    holds fluid if its first particle is fluid. A cell holds a few particles, so the rank is a plain count."""
     i = wp.tid()
-    if ids[perm[i]] < n_fluid:
-        wp.atomic_add(count_out, keys[i], 1)
+    c = cell[i]
+    s = cell_start[c]
+    key = i
+    if by_id != 0:
+        key = ids[i]
+    rank = int(0)
+    for k in range(s, cell_start[c + 1]):
+        j = members[k]
+        key_j = j
+        if by_id != 0:
+            key_j = ids[j]
+        if key_j < key:
+            rank += 1
+    perm_out[s + rank] = i
+    if by_id != 0 and rank == 0 and key < n_fluid:
+        wp.atomic_or(fluid_cells_out, c >> 5, wp.uint32(1) << wp.uint32(c & 31))
 
 
 @wp.kernel
@@ -179,7 +194,7 @@ class NeighbourPass:
 
 @functools.cache
 def neighbour_kernel(spec: NeighbourPass, periodic: bool):
-    """The kernel ``(grid, cell_start, fluid_start, reach, consts, rec, inputs, outputs)`` that runs ``spec``
+    """The kernel ``(grid, cell_start, fluid_cells, reach, consts, rec, inputs, outputs)`` that runs ``spec``
     over every particle's neighbours; ``periodic`` selects the wrapped-grid variant at compile time (the closed
     variant, plain clamped rows and no image shift, is about 10 % faster on the GPU)."""
     begin, pair, finish, radius = spec.begin, spec.pair, spec.finish, spec.radius
@@ -191,7 +206,7 @@ def neighbour_kernel(spec: NeighbourPass, periodic: bool):
     def neighbour_loop(
         grid: CellGrid,
         cell_start: wp.array[int],
-        fluid_start: wp.array[int],
+        fluid_cells: wp.array[wp.uint32],
         reach: wp.array[float],
         consts: SphConstants,
         rec: Records,
@@ -225,23 +240,35 @@ def neighbour_kernel(spec: NeighbourPass, periodic: bool):
                         else:
                             c0, c1 = row_cells_closed(grid, xi, r_search, cy, cz)
                             if wp.static(dry_skip):
-                                # fluid_start is the exclusive prefix count of fluid per cell.
-                                if dry and fluid_start[c1] == fluid_start[c0]:
-                                    continue
+                                if dry and c1 > c0:
+                                    if not any_fluid(fluid_cells, c0, c1):
+                                        continue
                             j0 = cell_start[c0]
                             j1 = cell_start[c1]
-                        for j in range(j0, j1):
+                        j = j0
+                        while j < j1:
+                            # Scan on to this thread's next neighbour before the pair: the threads of a warp then
+                            # run the costly pair together, where a plain loop over candidates would leave the
+                            # lanes whose candidate is out of range idle through every pair.
                             aj = rec.x_rho[j]
                             rij = xi - xyz(aj)
                             if wp.static(periodic):
                                 rij = min_image(grid, rij)
                             r2 = wp.dot(rij, rij)
+                            while r2 >= cut2 and j + 1 < j1:
+                                j += 1
+                                aj = rec.x_rho[j]
+                                rij = xi - xyz(aj)
+                                if wp.static(periodic):
+                                    rij = min_image(grid, rij)
+                                r2 = wp.dot(rij, rij)
+                            j += 1
                             # `continue` rather than `if r2 < cut2: q = pair(...)`: the latter makes Warp merge the
-                            # whole per-particle struct after the branch on every candidate (30 % slower on the
-                            # CPU, measured on dam_break_2d).
+                            # whole per-particle struct after the branch (30 % slower on the CPU, measured on
+                            # dam_break_2d).
                             if r2 >= cut2:
                                 continue
-                            q = pair(q, j, aj, rij, r2, consts, rec, inputs, outputs)
+                            q = pair(q, j - 1, aj, rij, r2, consts, rec, inputs, outputs)
         finish(i, q, consts, rec, inputs, outputs)
 
     name = spec.name + ("_periodic" if periodic else "")
@@ -254,7 +281,7 @@ def launch(spec: NeighbourPass, cells, reach, consts, rec, inputs, outputs, devi
     wp.launch(
         kernel,
         cells.n_active,
-        inputs=[cells.grid, cells.cell_start, cells.fluid_start, reach, consts, rec, inputs],
+        inputs=[cells.grid, cells.cell_start, cells.fluid_cells, reach, consts, rec, inputs],
         outputs=[outputs],
         device=device,
         block_dim=spec.block_dim or 256,

@@ -140,9 +140,14 @@ def test_dry_rows_skipped_exactly(device, tmp_path):
     _disordered(sim)
     s = sim.scheme
     drho, acc, dt = _device_rates(sim)
-    fluid_start = s.cells.fluid_start.numpy()
-    assert fluid_start[-1] == sim.n_fluid
-    assert np.count_nonzero(np.diff(fluid_start)[: s.cells.n_cells] == 0) > 0  # dry cells exist
+    # The bit per cell says whether the cell holds fluid: the cells of the sorted fluid particles.
+    start, ids = s.cells.cell_start.numpy(), s.sorted.ids.numpy()
+    n_cells = s.cells.n_cells
+    cell_of = np.repeat(np.arange(n_cells), np.diff(start))
+    wet = np.bincount(cell_of[ids < sim.n_fluid], minlength=n_cells) > 0
+    bits = np.unpackbits(s.cells.fluid_cells.numpy().view(np.uint8), bitorder="little")[:n_cells].astype(bool)
+    assert np.array_equal(bits, wet)
+    assert np.count_nonzero((np.diff(start) > 0) & ~wet) > 0  # dry cells exist
     s._dt_bound.fill_(1.0e30)
     s.sort(sim.state)
     s.cells.build(sim.state.x)  # the same sort, every particle counted as fluid: no row is dry

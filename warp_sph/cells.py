@@ -18,16 +18,21 @@ import warp as wp
 from warp_sph.kernels import neighbours as kn
 from warp_sph.kernels.grid import CellGrid
 
-# Cells per particle allowed before a coarser grid is chosen, and before the domain is refused as too empty.
-_CELLS_PER_PARTICLE = 2
+# Cells per particle allowed before a coarser grid is chosen, by device kind (module docstring), and before the
+# domain is refused as too empty.
+CELLS_PER_PARTICLE = {"cpu": 2, "cuda": 4}
 _MAX_CELLS_PER_PARTICLE = 32
 # The cells per support tried, finest first, by device kind (module docstring).
-CELLS_PER_SUPPORT = {"cpu": (2, 1), "cuda": (3, 2, 1)}
+CELLS_PER_SUPPORT = {"cpu": (2, 1), "cuda": (4, 3, 2, 1)}
+
+
+def _kind(device) -> str:
+    return "cuda" if wp.get_device(device).is_cuda else "cpu"
 
 
 def cell_choices(device) -> tuple:
     """The cells per support radius tried on ``device`` (a Warp device or its name), finest first."""
-    return CELLS_PER_SUPPORT["cuda" if wp.get_device(device).is_cuda else "cpu"]
+    return CELLS_PER_SUPPORT[_kind(device)]
 
 
 class CellList:
@@ -86,7 +91,7 @@ class CellList:
             first = np.where(periodic, 0, np.floor((lower - whole) / width)).astype(np.int64)
             lower = np.where(periodic, lower, whole + first * width)
         span = upper - lower
-        budget = max(_CELLS_PER_PARTICLE * n, 4096)
+        budget = max(CELLS_PER_PARTICLE[_kind(device)] * n, 4096)
         if cells_per_support is not None:
             choices = (int(cells_per_support),)
         for k in cell_choices(device) if choices is None else choices:
@@ -132,24 +137,22 @@ class CellList:
         g.segments = 2 if periodic[0] else 1
         g.nx, g.ny, g.nz = (int(d) for d in dims)
         self.grid = g
-        # The radix sort's keys and values (each twice n long, as the sort needs) in one allocation, so that
-        # after a build, once the permutation has been read, the 16 bytes per particle can be lent out
-        # (:meth:`scratch`).
+        # The counting sort's four arrays of n ints (each particle's cell, its arrival slot, the permutation, the
+        # cell's members in arrival order) in one allocation, so that after a build, once the permutation has been
+        # read, the 16 bytes per particle can be lent out (:meth:`scratch`).
         self._sort_buffer = wp.zeros(4 * max(n, 1), dtype=int, device=device)
-        self._keys = self._sort_buffer[: 2 * n]
-        self._values = self._sort_buffer[2 * n : 4 * n]
-        self._count = wp.zeros(n_cells + 1, dtype=int, device=device)
+        self._cell = self._sort_buffer[:n]
+        self._slot = self._sort_buffer[n : 2 * n]
+        self._members = self._sort_buffer[3 * n : 4 * n]
+        # The count per cell, scanned in place into each cell's start index.
         self.cell_start = wp.zeros(n_cells + 1, dtype=int, device=device)
+        # One bit per cell, set where the cell holds fluid, for the dry-row skip (a thirty-second of a count table).
+        self.fluid_cells = wp.zeros((n_cells + 31) // 32, dtype=wp.uint32, device=device)
         # The prefix scans' temporary storage, held here so that a build allocates nothing: a scan that allocated
         # its own could not run inside a CUDA graph's conditional body (the device clock's captured step loop).
         scan_bytes = wp.utils.array_scan_temp_storage_size(n_cells + 1, int, device)
         self._scan_temp = wp.empty(max(scan_bytes, 1), dtype=wp.uint8, device=device)
-        # The exclusive prefix count of fluid per cell; it reuses the count buffer, free once cell_start is
-        # scanned from it (no memory of its own).
-        self.fluid_start = self._count
-        self.perm = self._values[:n]
-        self._end_bit = max(1, int(n_cells).bit_length())
-        self._id_bits = max(1, int(ids if ids is not None else n).bit_length())
+        self.perm = self._sort_buffer[2 * n : 3 * n]
         self.origin = origin  # the whole grid's lower corner [m], which a rank's grid aligns to (``align``)
 
     def build(self, positions: wp.array, ids: wp.array = None, n_fluid: int = None):
@@ -157,43 +160,49 @@ class CellList:
 
         With ``ids`` (n,) and ``n_fluid``, the particles of a cell are in id order (whatever order they came
         in, so a run's sums do not depend on its history, and the ranks of a decomposed run sum exactly as one
-        rank does), and the fluid particles (ids below n_fluid) of each cell are counted, so passes whose
+        rank does), and the cells holding fluid (ids below n_fluid) are marked, so passes whose
         boundary particles see only fluid skip dry rows. Without them, a cell keeps the order of ``positions``
         and every particle counts as fluid (nothing is skipped).
         """
-        self._count.zero_()
-        if ids is None:
-            wp.launch(
-                kn.bin_particles,
-                self.n_active,
-                inputs=[self.grid, positions],
-                outputs=[self._keys, self._values, self._count],
-                device=self.device,
-            )
-        else:  # id order first, then the stable sort by cell keeps it within each cell
-            wp.launch(kn.key_by_id, self.n_active, inputs=[ids], outputs=[self._keys, self._values], device=self.device)
-            wp.utils.radix_sort_pairs(self._keys, self._values, self.n_active, end_bit=self._id_bits)
-            wp.launch(
-                kn.bin_in_order,
-                self.n_active,
-                inputs=[self.grid, positions, self._values],
-                outputs=[self._keys, self._count],
-                device=self.device,
-            )
-        wp.utils.radix_sort_pairs(self._keys, self._values, self.n_active, end_bit=self._end_bit)
-        wp.utils.array_scan(self._count, self.cell_start, inclusive=False, temp_storage=self._scan_temp)
-        if ids is None:
-            wp.copy(self.fluid_start, self.cell_start)  # every particle counts as fluid: nothing is skipped
-            return
-        self._count.zero_()
+        # A counting sort: count per cell (each particle's arrival slot from the atomic), scan, scatter, then
+        # each particle placed at its rank within its cell. Its result is the stable sort by cell of the particles
+        # in id order (or in index order), which two radix sorts gave before it; on an H100 it measured
+        # SORT_MS below theirs on SPHERIC Test 2 (benchmarks/README.md).
+        n, dev = self.n_active, self.device
+        self.cell_start.zero_()
         wp.launch(
-            kn.count_fluid,
-            self.n_active,
-            inputs=[self._keys, self.perm, ids, int(n_fluid)],
-            outputs=[self._count],
-            device=self.device,
+            kn.bin_particles,
+            n,
+            inputs=[self.grid, positions],
+            outputs=[self._cell, self._slot, self.cell_start],
+            device=dev,
         )
-        wp.utils.array_scan(self._count, self.fluid_start, inclusive=False, temp_storage=self._scan_temp)  # in place
+        wp.utils.array_scan(self.cell_start, self.cell_start, inclusive=False, temp_storage=self._scan_temp)
+        wp.launch(
+            kn.scatter_to_cells,
+            n,
+            inputs=[self._cell, self._slot, self.cell_start],
+            outputs=[self._members],
+            device=dev,
+        )
+        by_id = ids is not None
+        self.fluid_cells.zero_()
+        wp.launch(
+            kn.order_in_cells,
+            n,
+            inputs=[
+                self._cell,
+                self.cell_start,
+                self._members,
+                ids if by_id else self._slot,
+                int(by_id),
+                int(n_fluid or 0),
+            ],
+            outputs=[self.perm, self.fluid_cells],
+            device=dev,
+        )
+        if not by_id:  # every particle counts as fluid: nothing is skipped
+            self.fluid_cells.fill_(0xFFFFFFFF)
 
     def scratch(self, dtype, length: int, offset: int = 0) -> wp.array:
         """A ``length``-element array of ``dtype`` over the sort buffer, from byte ``offset`` (16 n bytes in
@@ -204,7 +213,7 @@ class CellList:
     @property
     def nbytes(self) -> int:
         """Device memory held [bytes]."""
-        return 4 * (4 * self.n + 2 * (self.n_cells + 1))
+        return 4 * (4 * self.n + self.n_cells + 1 + self.fluid_cells.shape[0])
 
 
 def view(base: wp.array, dtype, length: int, offset: int = 0) -> wp.array:
