@@ -2,12 +2,14 @@
 
 Cells are support/k wide, so a particle's neighbours lie in a block of (2k + 1)^d cells whose rows are
 contiguous index ranges after the sort. k is the first of the device's choices (:data:`CELLS_PER_SUPPORT`) whose
-table stays within about two entries per particle. Finer cells mean fewer candidates per neighbour but more
-rows to walk: on the CPU the rows cost more than the candidates they save, so k = 2 there (measured on one
-core, support/2 against support/3 cells: SPHERIC Test 2 at h = 2 dp 1.17-1.22x, the hydrostatic tank 1.07x,
-Taylor-Green 1.02x; scenes whose domain is large for their particle count get coarser cells by the table's
-bound either way); the GPU keeps k = 3, its first round's choice. The grid covers the domain and every
-boundary particle; the run stops if fluid leaves the domain, so no particle outlives the grid.
+table stays within the device's cells per particle (:data:`CELLS_PER_PARTICLE`). Finer cells mean fewer
+candidates per neighbour but more rows to walk and a larger table. On the CPU the rows cost more than the
+candidates they save, so k = 2 there, within two cells per particle (measured on one core, support/2 against
+support/3 cells: SPHERIC Test 2 at h = 2 dp 1.17-1.22x, the hydrostatic tank 1.07x, Taylor-Green 1.02x). The GPU
+tries k = 4 first, within four cells per particle: on an H200, SPHERIC Test 2 at h = 2 dp ran 7.67 against
+9.45 ms a step on support/3 cells, at 115 against 107 B/particle (benchmarks/README.md). Scenes whose domain is
+large for their particle count get coarser cells by the table's bound either way. The grid covers the domain
+and every boundary particle; the run stops if fluid leaves the domain, so no particle outlives the grid.
 """
 
 import math
@@ -166,8 +168,8 @@ class CellList:
         """
         # A counting sort: count per cell (each particle's arrival slot from the atomic), scan, scatter, then
         # each particle placed at its rank within its cell. Its result is the stable sort by cell of the particles
-        # in id order (or in index order), which two radix sorts gave before it; on an H100 it measured
-        # SORT_MS below theirs on SPHERIC Test 2 (benchmarks/README.md).
+        # in id order (or in index order), which two radix sorts gave before it; on an H200 it took SPHERIC Test 2's
+        # sort from 1.01 to 0.53 ms at 4.9 M particles (benchmarks/README.md).
         n, dev = self.n_active, self.device
         self.cell_start.zero_()
         wp.launch(
