@@ -74,7 +74,7 @@ def rates_occupancy(sim, device):
 
     spec = sim.scheme.rates_pass
     block = spec.block_dim or 256
-    kernel = neighbour_kernel(spec, bool(sim.scheme.cells.grid.periodic))
+    kernel = neighbour_kernel(spec, bool(sim.scheme.cells.grid.periodic), scan_ahead=True)
     regs = wp.get_cuda_kernel_properties(kernel, device, block_dim=block)["register_count"]
     per_warp = -(-regs * 32 // 256) * 256
     warps_per_block = block // 32

@@ -179,15 +179,14 @@ def row_cells_closed(g: CellGrid, xi: wp.vec3, radius: float, cy: int, cz: int):
 @wp.func
 def any_fluid(fluid_cells: wp.array[wp.uint32], c0: int, c1: int):
     """Whether any of the cells [c0, c1) (c1 > c0) holds fluid, by the bit per cell of ``fluid_cells`` (cell c is
-    bit c % 32 of word c / 32)."""
-    for w in range(c0 >> 5, ((c1 - 1) >> 5) + 1):
-        lo = wp.max(c0 - (w << 5), 0)
-        hi = wp.min(c1 - 1 - (w << 5), 31)
-        ones = ~wp.uint32(0)
-        mask = (ones << wp.uint32(lo)) & (ones >> wp.uint32(31 - hi))
-        if (fluid_cells[w] & mask) != wp.uint32(0):
-            return True
-    return False
+    bit c % 32 of word c / 32; the array holds one word beyond the last cell's). Two words hold the row's bits
+    (a row spans at most 2 k + 2 cells); a longer run of cells counts as wet (it is not skipped)."""
+    n = c1 - c0
+    if n > 32:
+        return True
+    w = c0 >> 5
+    window = (wp.uint64(fluid_cells[w]) | (wp.uint64(fluid_cells[w + 1]) << wp.uint64(32))) >> wp.uint64(c0 & 31)
+    return (window & ((wp.uint64(1) << wp.uint64(n)) - wp.uint64(1))) != wp.uint64(0)
 
 
 @wp.func

@@ -193,10 +193,13 @@ class NeighbourPass:
 
 
 @functools.cache
-def neighbour_kernel(spec: NeighbourPass, periodic: bool):
+def neighbour_kernel(spec: NeighbourPass, periodic: bool, scan_ahead: bool = False):
     """The kernel ``(grid, cell_start, fluid_cells, reach, consts, rec, inputs, outputs)`` that runs ``spec``
     over every particle's neighbours; ``periodic`` selects the wrapped-grid variant at compile time (the closed
-    variant, plain clamped rows and no image shift, is about 10 % faster on the GPU)."""
+    variant, plain clamped rows and no image shift, is about 10 % faster on the GPU). ``scan_ahead`` (the GPU's
+    loop): within a row, each thread reads on to its next neighbour before the pair, so that a warp's threads run
+    their pairs together; on the CPU, where a thread runs alone, that loop measured 14 % slower (dam_break_3d).
+    The pairs and their order are the same either way."""
     begin, pair, finish, radius = spec.begin, spec.pair, spec.finish, spec.radius
     support_cut = radius is None
     dry_skip = spec.boundary_sees_fluid_only and not periodic
@@ -245,39 +248,49 @@ def neighbour_kernel(spec: NeighbourPass, periodic: bool):
                                         continue
                             j0 = cell_start[c0]
                             j1 = cell_start[c1]
-                        j = j0
-                        while j < j1:
-                            # Scan on to this thread's next neighbour before the pair: the threads of a warp then
-                            # run the costly pair together, where a plain loop over candidates would leave the
-                            # lanes whose candidate is out of range idle through every pair.
-                            aj = rec.x_rho[j]
-                            rij = xi - xyz(aj)
-                            if wp.static(periodic):
-                                rij = min_image(grid, rij)
-                            r2 = wp.dot(rij, rij)
-                            while r2 >= cut2 and j + 1 < j1:
-                                j += 1
+                        if wp.static(scan_ahead):
+                            j = j0
+                            while j < j1:
                                 aj = rec.x_rho[j]
                                 rij = xi - xyz(aj)
                                 if wp.static(periodic):
                                     rij = min_image(grid, rij)
                                 r2 = wp.dot(rij, rij)
-                            j += 1
-                            # `continue` rather than `if r2 < cut2: q = pair(...)`: the latter makes Warp merge the
-                            # whole per-particle struct after the branch (30 % slower on the CPU, measured on
-                            # dam_break_2d).
-                            if r2 >= cut2:
-                                continue
-                            q = pair(q, j - 1, aj, rij, r2, consts, rec, inputs, outputs)
+                                # On to this thread's next neighbour in the row: lanes whose candidate is out of
+                                # range would otherwise sit idle through the other lanes' pairs.
+                                while r2 >= cut2 and j + 1 < j1:
+                                    j += 1
+                                    aj = rec.x_rho[j]
+                                    rij = xi - xyz(aj)
+                                    if wp.static(periodic):
+                                        rij = min_image(grid, rij)
+                                    r2 = wp.dot(rij, rij)
+                                j += 1
+                                if r2 >= cut2:
+                                    continue
+                                q = pair(q, j - 1, aj, rij, r2, consts, rec, inputs, outputs)
+                        else:
+                            for j in range(j0, j1):
+                                aj = rec.x_rho[j]
+                                rij = xi - xyz(aj)
+                                if wp.static(periodic):
+                                    rij = min_image(grid, rij)
+                                r2 = wp.dot(rij, rij)
+                                # `continue` rather than `if r2 < cut2: q = pair(...)`: the latter makes Warp merge
+                                # the whole per-particle struct after the branch on every candidate (30 % slower on
+                                # the CPU, measured on dam_break_2d).
+                                if r2 >= cut2:
+                                    continue
+                                q = pair(q, j, aj, rij, r2, consts, rec, inputs, outputs)
         finish(i, q, consts, rec, inputs, outputs)
 
-    name = spec.name + ("_periodic" if periodic else "")
+    name = spec.name + ("_periodic" if periodic else "") + ("_ahead" if scan_ahead else "")
     return wp.kernel(neighbour_loop, name=name, module="unique", enable_backward=False, module_options=LOOP_OPTIONS)
 
 
 def launch(spec: NeighbourPass, cells, reach, consts, rec, inputs, outputs, device):
     """Runs ``spec`` over every binned particle of the cell list ``cells`` (a :class:`warp_sph.cells.CellList`)."""
-    kernel = neighbour_kernel(spec, bool(cells.grid.periodic))
+    kernel = neighbour_kernel(spec, bool(cells.grid.periodic), wp.get_device(device).is_cuda)
     wp.launch(
         kernel,
         cells.n_active,

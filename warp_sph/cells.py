@@ -149,7 +149,8 @@ class CellList:
         # The count per cell, scanned in place into each cell's start index.
         self.cell_start = wp.zeros(n_cells + 1, dtype=int, device=device)
         # One bit per cell, set where the cell holds fluid, for the dry-row skip (a thirty-second of a count table).
-        self.fluid_cells = wp.zeros((n_cells + 31) // 32, dtype=wp.uint32, device=device)
+        # One word beyond the last cell's, so that a row's bits are always two whole words (``grid.any_fluid``).
+        self.fluid_cells = wp.zeros((n_cells + 31) // 32 + 1, dtype=wp.uint32, device=device)
         # The prefix scans' temporary storage, held here so that a build allocates nothing: a scan that allocated
         # its own could not run inside a CUDA graph's conditional body (the device clock's captured step loop).
         scan_bytes = wp.utils.array_scan_temp_storage_size(n_cells + 1, int, device)
