@@ -192,6 +192,22 @@ class NeighbourPass:
     gradient_pair: object = None
 
 
+@wp.func
+def _candidate(grid: CellGrid, rec: Records, xi: wp.vec3, j: int):
+    """Candidate j's record, r_ij = x_i - x_j and |r_ij|^2 on a grid without periodic axes."""
+    aj = rec.x_rho[j]
+    rij = xi - xyz(aj)
+    return aj, rij, wp.dot(rij, rij)
+
+
+@wp.func
+def _candidate_periodic(grid: CellGrid, rec: Records, xi: wp.vec3, j: int):
+    """:func:`_candidate` with r_ij to the nearest periodic image."""
+    aj = rec.x_rho[j]
+    rij = min_image(grid, xi - xyz(aj))
+    return aj, rij, wp.dot(rij, rij)
+
+
 @functools.cache
 def neighbour_kernel(spec: NeighbourPass, periodic: bool, scan_ahead: bool = False):
     """The kernel ``(grid, cell_start, fluid_cells, reach, consts, rec, inputs, outputs)`` that runs ``spec``
@@ -205,6 +221,7 @@ def neighbour_kernel(spec: NeighbourPass, periodic: bool, scan_ahead: bool = Fal
     dry_skip = spec.boundary_sees_fluid_only and not periodic
     inputs_t, outputs_t = spec.inputs, spec.outputs
     segments = 2 if periodic else 1
+    candidate = _candidate_periodic if periodic else _candidate
 
     def neighbour_loop(
         grid: CellGrid,
@@ -251,31 +268,19 @@ def neighbour_kernel(spec: NeighbourPass, periodic: bool, scan_ahead: bool = Fal
                         if wp.static(scan_ahead):
                             j = j0
                             while j < j1:
-                                aj = rec.x_rho[j]
-                                rij = xi - xyz(aj)
-                                if wp.static(periodic):
-                                    rij = min_image(grid, rij)
-                                r2 = wp.dot(rij, rij)
+                                aj, rij, r2 = candidate(grid, rec, xi, j)
                                 # On to this thread's next neighbour in the row: lanes whose candidate is out of
                                 # range would otherwise sit idle through the other lanes' pairs.
                                 while r2 >= cut2 and j + 1 < j1:
                                     j += 1
-                                    aj = rec.x_rho[j]
-                                    rij = xi - xyz(aj)
-                                    if wp.static(periodic):
-                                        rij = min_image(grid, rij)
-                                    r2 = wp.dot(rij, rij)
+                                    aj, rij, r2 = candidate(grid, rec, xi, j)
                                 j += 1
                                 if r2 >= cut2:
                                     continue
                                 q = pair(q, j - 1, aj, rij, r2, consts, rec, inputs, outputs)
                         else:
                             for j in range(j0, j1):
-                                aj = rec.x_rho[j]
-                                rij = xi - xyz(aj)
-                                if wp.static(periodic):
-                                    rij = min_image(grid, rij)
-                                r2 = wp.dot(rij, rij)
+                                aj, rij, r2 = candidate(grid, rec, xi, j)
                                 # `continue` rather than `if r2 < cut2: q = pair(...)`: the latter makes Warp merge
                                 # the whole per-particle struct after the branch on every candidate (30 % slower on
                                 # the CPU, measured on dam_break_2d).

@@ -158,6 +158,25 @@ def test_dry_rows_skipped_exactly(device, tmp_path):
     assert float(s._dt_bound.numpy()[0]) == dt
 
 
+def test_scan_ahead_loop_sums_the_same_pairs(device, tmp_path, monkeypatch):
+    """The GPU's neighbour loop (``neighbour_kernel(..., scan_ahead=True)``: each thread reads on to its next
+    neighbour before the pair) meets the same pairs in the same order as the plain loop, so on one device the rates
+    are bit for bit equal: the CPU, which runs the plain loop, checks the GPU's code here."""
+    from warp_sph.kernels import neighbours as kn
+
+    data = _set(TINY, "solver", dict(TINY["solver"], sound_speed=10.0))
+    sim = Simulation(load_scene(data, base_dir=tmp_path), device=device)
+    _disordered(sim)
+    results = []
+    build = kn.neighbour_kernel
+    for ahead in (False, True):
+        monkeypatch.setattr(kn, "neighbour_kernel", lambda spec, periodic, _device, a=ahead: build(spec, periodic, a))
+        results.append(_device_rates(sim))
+    for a, b in zip(results[0], results[1], strict=True):
+        assert np.abs(np.asarray(a)).max() > 0.0
+        assert np.array_equal(a, b)
+
+
 @pytest.mark.parametrize("kernel", ["wendland_c2", "cubic_spline"])
 def test_fixed_shape_rates_equal_run_time_shape(kernel, device, tmp_path):
     """The rates pass with the kernel's shape compiled in (the GPU's, ``rates_pass(..., shape)``) gives the rates
