@@ -40,10 +40,10 @@ def _check_listing(cl, pts, radius, period, device):
 
 
 @pytest.mark.parametrize("dim", [2, 3])
-@pytest.mark.parametrize("k", [1, 2, 3])
+@pytest.mark.parametrize("k", [1, 2, 3, 4])
 def test_neighbour_loop_equals_brute_force(dim, k, device):
     """The neighbour loop every pass runs (closed-grid variant: cell sort, per-row trimmed ranges) finds
-    exactly the pairs closer than the radius, for cells of support/k with k = 1, 2, 3 (every grid the cell
+    exactly the pairs closer than the radius, for cells of support/k with k = 1, 2, 3, 4 (every grid the cell
     list can choose), including particles outside the grid's nominal box (clamped into its edge cells)."""
     rng = np.random.default_rng(dim + 10 * k)
     n = 1500
@@ -143,11 +143,11 @@ def test_summation_density_of_lattice_is_rho0(name, dim, device):
 
 
 @pytest.mark.parametrize("dim,axes", [(2, "x"), (2, "xy"), (3, "xz")])
-@pytest.mark.parametrize("k", [1, 2, 3])
+@pytest.mark.parametrize("k", [1, 2, 3, 4])
 def test_periodic_neighbour_loop_equals_brute_force_nearest_image(dim, axes, k, device):
     """Along periodic axes the neighbour loop's periodic variant must find the pairs closer than the radius
     through the domain's faces, by the nearest image: |r - L round(r / L)| per periodic axis (brute force),
-    for cells of support/k, k = 1, 2, 3."""
+    for cells of support/k, k = 1, 2, 3, 4."""
     rng = np.random.default_rng(7 + k)
     n = 1200
     length = np.array([0.5, 0.4, 0.45])
