@@ -37,6 +37,11 @@ def cell_choices(device) -> tuple:
     return CELLS_PER_SUPPORT[_kind(device)]
 
 
+def cell_budget(device) -> int:
+    """The cells per particle a grid on ``device`` may take before a coarser one is chosen."""
+    return CELLS_PER_PARTICLE[_kind(device)]
+
+
 class CellList:
     """Counting-sort cell list on the device; allocated once, rebuilt by :meth:`build` without allocating.
 
@@ -49,19 +54,21 @@ class CellList:
         device: Warp device.
         period: Period per axis (3-vector) [m], 0 for a non-periodic axis; a periodic axis's grid starts at
             ``lower`` and spans one period.
-        cells_per_support: Force k (1, 2 or 3) instead of choosing it by the memory budget (tests use this to
+        cells_per_support: Force k (1 to 4) instead of choosing it by the memory budget (tests use this to
             run the neighbour loop on every grid it can get).
         choices: The k to try, finest first (default: ``cell_choices(device)``); a decomposed run builds its
-            whole-domain grid on the host with the ranks' device's choices.
+            whole-domain grid on the host with the ranks' device's choices and budget.
+        cells_per_particle: The table's bound that picks k (default: ``cell_budget(device)``).
         align: ``(k, origin)`` of a whole grid (its ``cells_per_support`` and ``origin``) that this one is a part
             of (a rank's slab of a decomposed run): the same cells, taken from the same origin.
-        ids: Largest particle id + 1 (default n): the id sort's key range.
 
     Attributes:
         grid: The :class:`~warp_sph.kernels.grid.CellGrid` passed to the kernels.
         cell_start: ``wp.array[int]`` of n_cells + 1 exclusive prefix counts: cell c holds the sorted
             particles ``[cell_start[c], cell_start[c + 1])``.
         perm: ``wp.array[int]`` of n: sorted position -> index in the binned arrays.
+        fluid_cells: ``wp.array[wp.uint32]``: bit c % 32 of word c / 32 is set where cell c holds fluid (all set
+            after a build without ids).
         n_cells: Number of cells.
         cells_per_support: k.
     """
@@ -77,8 +84,8 @@ class CellList:
         period=None,
         cells_per_support=None,
         align=None,
-        ids=None,
         choices=None,
+        cells_per_particle=None,
     ):
         period = np.zeros(3) if period is None else np.asarray(period, dtype=np.float64)
         periodic = period > 0.0
@@ -93,7 +100,8 @@ class CellList:
             first = np.where(periodic, 0, np.floor((lower - whole) / width)).astype(np.int64)
             lower = np.where(periodic, lower, whole + first * width)
         span = upper - lower
-        budget = max(CELLS_PER_PARTICLE[_kind(device)] * n, 4096)
+        per_particle = cell_budget(device) if cells_per_particle is None else cells_per_particle
+        budget = max(per_particle * n, 4096)
         if cells_per_support is not None:
             choices = (int(cells_per_support),)
         for k in cell_choices(device) if choices is None else choices:

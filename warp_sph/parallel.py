@@ -116,7 +116,7 @@ class DistributedSimulation(Simulation):
                 period[axis] = 0.0
                 model = dataclasses.replace(model, period=period)
             self._local_model = model
-            from warp_sph.cells import CellList, cell_choices
+            from warp_sph.cells import CellList, cell_budget, cell_choices
 
             # The one-rank grid's cells, so every rank bins and sums as one rank does; cuts on its planes.
             whole = CellList(
@@ -127,6 +127,7 @@ class DistributedSimulation(Simulation):
                 "cpu",
                 period=model.period,
                 choices=cell_choices(self.device),
+                cells_per_particle=cell_budget(self.device),
             )
             self._align = (whole.cells_per_support, whole.origin)
             # A symplectic step's half-step records of the halo copies come from their owners (one more

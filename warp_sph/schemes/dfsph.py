@@ -172,7 +172,7 @@ class Dfsph(Scheme):
             self._shift_out.strain2 = wp.zeros(1, dtype=float, device=self.device)
         d, n, dev = model.dimensions, self.n, self.device
         period = model.period if model.period is not None else np.zeros(3)
-        self.cells = CellList(*self.bounds, model.support, n, d, dev, period=period, align=self.align, ids=model.n)
+        self.cells = CellList(*self.bounds, model.support, n, d, dev, period=period, align=self.align)
         self.sorted = Sorted(n, dev)
         self.reach = wp.zeros(1, dtype=float, device=dev)  # records are evaluated where they were binned
         self.listed = ("cuda" if wp.get_device(dev).is_cuda else "cpu") in LIST_DEVICES

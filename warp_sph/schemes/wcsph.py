@@ -173,7 +173,7 @@ class Wcsph(Scheme):
         d, n, dev = model.dimensions, self.n, self.device
         # The grid spans every place a particle can reach (the domain, the walls, the walls' motion).
         period = model.period if model.period is not None else np.zeros(3)
-        self.cells = CellList(*self.bounds, model.support, n, d, dev, period=period, align=self.align, ids=model.n)
+        self.cells = CellList(*self.bounds, model.support, n, d, dev, period=period, align=self.align)
         self.integrator = INTEGRATORS[cfg.integrator](self)
         self.sorted = Sorted(n, dev)
         # The rates live one step, from the rates pass that follows the sort to the integration: they borrow the
