@@ -478,6 +478,7 @@ def listed_kernel(spec: NeighbourPass, periodic: bool):
     if by_gradient and not support_cut:
         raise ValueError(f"{spec.name}: a gradient_pair pass reads the list's pairs, so its cut-off is the support")
     inputs_t, outputs_t = spec.inputs, spec.outputs
+    candidate = _candidate_periodic if periodic else _candidate
 
     def listed_loop(
         grid: CellGrid,
@@ -506,11 +507,7 @@ def listed_kernel(spec: NeighbourPass, periodic: bool):
             for _k in range(wp.min(neighbours.count[i], neighbours.width)):
                 j = neighbours.index[at]
                 at += neighbours.stride_k
-                aj = rec.x_rho[j]
-                rij = xi - xyz(aj)
-                if wp.static(periodic):
-                    rij = min_image(grid, rij)
-                r2 = wp.dot(rij, rij)
+                aj, rij, r2 = candidate(grid, rec, xi, j)
                 if r2 >= cut2:
                     continue
                 q = pair(q, j, aj, rij, r2, consts, rec, inputs, outputs)

@@ -205,7 +205,7 @@ class CellList:
                 self._cell,
                 self.cell_start,
                 self._members,
-                ids if by_id else self._slot,
+                ids if by_id else self._slot,  # with by_id 0 the kernel reads no id: any int array will do
                 int(by_id),
                 int(n_fluid or 0),
             ],
