@@ -110,7 +110,7 @@ def bench_warp_sph(dp, ratio, integrator, device, steps, warmup, profile_steps, 
         sim.step()
     t_start = sim.time
     if scheme == "dfsph":
-        sim.scheme.totals = dict.fromkeys(sim.scheme.totals, 0)  # the timed steps' iterations only
+        sim.scheme.reset_totals()  # the timed steps' iterations only
     per_step = []  # DFSPH: each timed step's density iterations (its step reads them back anyway)
 
     def step():

@@ -2,7 +2,7 @@
 
     python benchmarks/time_to_solution.py [--cases dam_break_2d dam_break_3d] [--device cpu] [--T 2.0]
                                           [--resolution-2d 40] [--dp-3d 0.04] [--both-loops]
-                                          [--splishsplash-kernel] [--json FILE]
+                                          [--splishsplash-kernel] [--host-loop] [--json FILE]
 
 Each case runs the shipped scene twice, once per scheme (DFSPH with its defaults; the scene's solver keys are those
 of WCSPH and are not read by DFSPH), to T = t sqrt(2 g / a) (a: the column's width), and prints wall-s per
@@ -13,7 +13,9 @@ run's front. Targets (the DFSPH issue): DFSPH at least 5x less wall time per sim
 same front accuracy, and on the CPU within 1.5x of SPlisHSPlasH's DFSPH at 1.3 ms of wall time per simulated second
 per fluid particle (one thread, its own dam break of 59.3 k fluid particles, on this project's 2-core machine
 kind), printed beside it as the baseline. ``--splishsplash-kernel`` adds a DFSPH run with SPlisHSPlasH's own kernel
-(cubic spline, support 2 dp), so that comparison is also made at its neighbour count.
+(cubic spline, support 2 dp), so that comparison is also made at its neighbour count. On a GPU both schemes step
+on the device clock, one CUDA graph per advance (``warp_sph.clock``); ``--host-loop`` adds a DFSPH run stepped
+from the host (its solves' flags read in batches, a launch per pass) as that graph's baseline.
 """
 
 import argparse
@@ -42,9 +44,10 @@ def _front(sim, case):
 SPLISHSPLASH_KERNEL = ("cubic_spline", 1.0)
 
 
-def run(case, scheme, device, big_t, resolution_2d, dp_3d, lists=None, kernel=None):
+def run(case, scheme, device, big_t, resolution_2d, dp_3d, lists=None, kernel=None, host_loop=False):
     """One run; ``lists`` (DFSPH): True passes over neighbour lists, False over the cells, None the device's
-    default (``warp_sph.schemes.dfsph.LIST_DEVICES``); ``kernel``: (name, h / dp) instead of the scheme's default."""
+    default (``warp_sph.schemes.dfsph.LIST_DEVICES``); ``kernel``: (name, h / dp) instead of the scheme's default;
+    ``host_loop``: stepped from the host, not on the device clock (where that is the device's default)."""
     import warp_sph.schemes.dfsph as dfsph
     from warp_sph.references import scene_file
     from warp_sph.scene import load_scene
@@ -62,6 +65,8 @@ def run(case, scheme, device, big_t, resolution_2d, dp_3d, lists=None, kernel=No
         scene.solver.kernel, scene.solver.smoothing_ratio = kernel
     scene.output.formats = []
     sim = Simulation(scene, device=device)
+    if host_loop:
+        sim.device_clock = False
     t_end = big_t / math.sqrt(2 * G / a)
     # The first step compiles the scheme's kernels where the cache is cold (the first scheme run would also
     # compile the shared ones): it is left out of the clock, and the rates count from after it.
@@ -77,7 +82,9 @@ def run(case, scheme, device, big_t, resolution_2d, dp_3d, lists=None, kernel=No
         "case": case,
         "scheme": scheme
         + {None: "", True: " (lists)", False: " (cells)"}[lists]
-        + ("" if kernel is None else f", {kernel[0]} h = {kernel[1]:g} dp"),
+        + ("" if kernel is None else f", {kernel[0]} h = {kernel[1]:g} dp")
+        + (" (host loop)" if host_loop and sim.device.is_cuda else ""),
+        "captured": sim.captured_step,
         "fluid": sim.n_fluid,
         "boundary": sim.n_boundary,
         "simulated_s": simulated,
@@ -111,6 +118,11 @@ def main(argv=None):
         action="store_true",
         help="also run DFSPH with SPlisHSPlasH's kernel (cubic spline, support 2 dp) for the comparison with it",
     )
+    p.add_argument(
+        "--host-loop",
+        action="store_true",
+        help="also run DFSPH stepped from the host (on a GPU: the baseline of its captured step)",
+    )
     p.add_argument("--json", help="write the rows here")
     args = p.parse_args(argv)
     import numpy as np
@@ -127,6 +139,9 @@ def main(argv=None):
         pair = {"wcsph": run(case, "wcsph", device, args.T, args.resolution_2d, args.dp_3d)}
         for lists in (True, False) if args.both_loops else (None,):
             r = run(case, "dfsph", device, args.T, args.resolution_2d, args.dp_3d, lists)
+            pair[r["scheme"]] = r
+        if args.host_loop:
+            r = run(case, "dfsph", device, args.T, args.resolution_2d, args.dp_3d, host_loop=True)
             pair[r["scheme"]] = r
         if args.splishsplash_kernel:
             r = run(case, "dfsph", device, args.T, args.resolution_2d, args.dp_3d, kernel=SPLISHSPLASH_KERNEL)
@@ -145,15 +160,16 @@ def main(argv=None):
             pair[k]["speedup_over_wcsph"] = pair["wcsph"]["wall_per_sim_s"] / pair[k]["wall_per_sim_s"]
         print(f"\n{case}: {pair['wcsph']['fluid']} fluid + {pair['wcsph']['boundary']} boundary particles")
         print(
-            "| scheme | steps | mean dt [s] | wall [s] | wall-s per sim-s | ms per sim-s per fluid particle "
+            "| scheme | graph | steps | mean dt [s] | wall [s] | wall-s per sim-s | ms per sim-s per fluid particle "
             f"| iterations (density / divergence) | mean density error | front Z at T | vs {ref_name} |"
         )
-        print("|---|---|---|---|---|---|---|---|---|---|")
+        print("|---|---|---|---|---|---|---|---|---|---|---|")
         for s, r in pair.items():
             its = f"{r['iterations']:.1f} / {r['divergence_iterations']:.1f}" if r["iterations"] is not None else "-"
             err = f"{100 * r['mean_density_error']:.3f} %" if r["mean_density_error"] is not None else "-"
             print(
-                f"| {s} | {r['steps']} | {r['mean_dt_s']:.2e} | {r['wall_s']:.1f} | {r['wall_per_sim_s']:.1f} "
+                f"| {s} | {'yes' if r['captured'] else 'no'} | {r['steps']} | {r['mean_dt_s']:.2e} | {r['wall_s']:.1f} "
+                f"| {r['wall_per_sim_s']:.1f} "
                 f"| {r['ms_per_sim_s_per_fluid_particle']:.2f} | {its} | {err} | {r['front_over_a']:.3f} "
                 f"| {100 * r['front_error']:+.1f} % |"
             )

@@ -20,6 +20,7 @@ CLOCK_SIZE = 5
 
 FLAG_DT_TOO_SMALL = wp.constant(1)
 FLAG_NONFINITE = wp.constant(2)
+FLAG_RETRY = wp.constant(3)  # the step was not taken (a neighbour list overflowed): the host resizes and goes on
 
 
 @wp.func
@@ -47,25 +48,33 @@ def clock_begin(clock: wp.array[wp.float64], dt_out: wp.array[float]):
 def clock_end(
     cfl: wp.float64,
     viscous_dt: wp.float64,
+    dt_max: wp.float64,
     dt_min: wp.float64,
     bound: wp.array[float],
+    taken: wp.array[int],
     clock: wp.array[wp.float64],
     steps_out: wp.array[int],
     flags_out: wp.array[int],
     go_out: wp.array[int],
 ):
-    """After a step: time += dt, one more step, the next stable dt min(cfl bound, viscous dt) from the rates'
-    bound, and whether to go on (the target not reached, the next dt finite and at least ``dt_min``; otherwise
-    ``flags_out`` says why the loop stopped early)."""
+    """After a step: time += dt, one more step, the next stable dt min(cfl bound, viscous dt, dt_max) from the
+    step's bound, and whether to go on (the target not reached, the next dt finite and at least ``dt_min``;
+    otherwise ``flags_out`` says why the loop stopped early). A step not ``taken`` (``taken[0]`` 0) changes
+    nothing and stops the loop with FLAG_RETRY."""
+    if taken[0] == 0:
+        flags_out[0] = FLAG_RETRY
+        go_out[0] = 0
+        return
     time = clock[NOW]
     clock[TIME] = time
     steps_out[0] = steps_out[0] + 1
-    dt = wp.min(cfl * wp.float64(bound[0]), viscous_dt)
+    b = cfl * wp.float64(bound[0])
+    dt = wp.min(wp.min(b, viscous_dt), dt_max)
     clock[DT] = dt
     go = int(1)
     if not (time < clock[TARGET] * wp.float64(1.0 - 1.0e-12) - wp.float64(1.0e-15)):  # simulation.before
         go = 0
-    if not wp.isfinite(dt):
+    if not wp.isfinite(b):
         flags_out[0] = FLAG_NONFINITE
         go = 0
     elif go == 1 and not (step_to(time, dt, clock[TARGET]) >= dt_min):

@@ -87,7 +87,7 @@ class DfsphInputs:
         solver: which solver's ``done`` entry these passes obey (DENSITY_SOLVER or DIVERGENCE_SOLVER).
         density_weight: c in the error (1: density solver, 0: divergence solver); the forces pass reads the
             XSPH coefficient here.
-        dt: the step [s].
+        dt: (1,) the step [s] (on the device, so that a step can be captured: ``warp_sph.clock``).
         accumulate: 1: the velocity pass adds the k it applies to ``DfsphOutputs.kappa_sum`` (0: warm start).
         omega: the Jacobi relaxation (set by ``warp_sph.schemes.dfsph.Dfsph.prepare`` from lambda_max).
         chebyshev: 1: the error pass takes Chebyshev's steps on the eigenvalue interval theta -/+ delta of D^-1 A
@@ -120,7 +120,7 @@ class DfsphInputs:
     done: wp.array[int]
     solver: int
     density_weight: float
-    dt: float
+    dt: wp.array[float]
     accumulate: int
     omega: float
     chebyshev: int
@@ -146,7 +146,9 @@ class DfsphOutputs:
         vel: (n,) corrected velocity [m/s] (velocity pass, in place; forces pass, into a second array).
         kappa: (n,) stiffness from the current error (error pass).
         kappa_sum: (n,) stiffness applied so far this step, per solver (velocity pass).
-        error_sum: (1,) sum over owned fluid particles of the complementarity residual [kg/m^3] (error pass;
+        error_sum: (1,) int64: sum over owned fluid particles of the complementarity residual in units of
+            1 / RHO_SUM_SCALE kg/m^3 (error pass; integers for the reason ``rho_sum`` is: the same in any order, so
+            that the convergence test, and so the number of sweeps, is the same on every run;
             zeroed by ``converge``).
         force: (n,) the pressure force the fluid exerts on each wall particle [N; N/m in 2D] (``WALL_FORCE``,
             a diagnostic for force probes).
@@ -157,7 +159,7 @@ class DfsphOutputs:
     vel: wp.array[wp.vec3]
     kappa: wp.array[float]
     kappa_sum: wp.array[float]
-    error_sum: wp.array[float]
+    error_sum: wp.array[wp.int64]
     force: wp.array[wp.vec3]
 
 
@@ -348,7 +350,7 @@ def _contact_pair(
         n = rij / r
         # The step may close the gap to r_min at most; one already closer may not approach further (the pressure
         # solve pushes it out: a push out within one step would throw it at up to r_min / dt).
-        need = wp.min(r_min - r, 0.0) / inputs.dt
+        need = wp.min(r_min - r, 0.0) / inputs.dt[0]
         approach = wp.dot(out.v - inputs.vel[j], n)
         if approach < need:
             out.v += (need - approach) * n
@@ -496,7 +498,7 @@ def forces_pass(laminar: bool, xsph: bool) -> NeighbourPass:
             a = consts.gravity + consts.body_force
             if wp.static(laminar):
                 a += (2.0 * float(consts.dimensions + 2) * consts.nu) * q.acc
-            v = v + inputs.dt * a
+            v = v + inputs.dt[0] * a
             if wp.static(xsph):
                 v += inputs.density_weight * q.smooth
         outputs.vel[i] = v
@@ -537,25 +539,59 @@ def converge(
     tolerance: float,
     min_iterations: int,
     max_iterations: int,
-    error_sum: wp.array[float],
+    error_sum: wp.array[wp.int64],
     iterations: wp.array[int],
     error: wp.array[float],
     done: wp.array[int],
+    go_out: wp.array[int],
 ):
     """One thread, after each error pass of ``solver``: marks the solver done once the mean error over ``n_fluid``
     particles, relative to rho0, is at most ``tolerance`` after at least ``min_iterations`` corrections, or after
-    ``max_iterations``; otherwise counts the correction that follows. Zeroes ``error_sum`` for the next pass."""
+    ``max_iterations``; otherwise counts the correction that follows. Zeroes ``error_sum`` for the next pass.
+    ``go_out`` is the loop condition of a captured solve (``wp.capture_while``): 0 once done."""
     if done[solver] != 0:
-        error_sum[0] = 0.0
+        error_sum[0] = wp.int64(0)
+        go_out[0] = 0
         return
     it = iterations[solver]  # corrections applied so far
-    mean = error_sum[0] / (wp.max(n_fluid, 1.0) * rho0)
+    mean = float(wp.float64(error_sum[0]) / wp.float64(RHO_SUM_SCALE)) / (wp.max(n_fluid, 1.0) * rho0)
     error[solver] = mean
-    error_sum[0] = 0.0
+    error_sum[0] = wp.int64(0)
     if (it >= min_iterations and mean <= tolerance) or it >= max_iterations:
         done[solver] = 1
+        go_out[0] = 0
     else:
         iterations[solver] = it + 1  # the correction that follows
+
+
+@wp.kernel
+def step_bound(
+    speed2: wp.array[float], strain2: wp.array[float], dp: float, strain_over_cfl: float, bound_out: wp.array[float]
+):
+    """One thread, after a step: the next step's bound [s] such that dt = min(cfl bound, dt_max, viscous dt)
+    (``kernels.clock.clock_end``, ``Dfsph.stable_dt``): dp / max |v|, and with particle shifting (``strain_over_cfl``
+    = SHIFT_STRAIN / cfl > 0) at most that over max |S|; 1e30 while nothing moves; a non-finite speed stays
+    non-finite (a blow-up must stop the run, not take the longest step)."""
+    s = speed2[0]
+    b = float(1.0e30)
+    if s > 0.0:
+        b = dp / wp.sqrt(s)
+    if strain_over_cfl > 0.0:
+        e = strain2[0]
+        if e > 0.0:
+            b = wp.min(b, strain_over_cfl / wp.sqrt(e))
+    if not wp.isfinite(s):
+        b = s
+    bound_out[0] = b
+
+
+@wp.kernel
+def tally_step(iterations: wp.array[int], error: wp.array[float], tally_out: wp.array[wp.float64]):
+    """One thread, after a step: the run's sums of density iterations, divergence iterations and the density
+    solver's final mean error (``Dfsph.stats``, read by the host only when asked)."""
+    tally_out[0] = tally_out[0] + wp.float64(iterations[0])
+    tally_out[1] = tally_out[1] + wp.float64(iterations[1])
+    tally_out[2] = tally_out[2] + wp.float64(error[0])
 
 
 @wp.kernel
@@ -566,7 +602,7 @@ def finish_step(
     vel: wp.array[wp.vec3],
     rho: wp.array[float],
     kappa_sum: wp.array2d[float],
-    dt: float,
+    dt: wp.array[float],
     x_out: wp.array[wp.vec3],
     v_out: wp.array[wp.vec3],
     rho_out: wp.array[float],
@@ -574,7 +610,7 @@ def finish_step(
     kappa_by_id_out: wp.array2d[float],
     speed2_out: wp.array[float],
 ):
-    """x^{n+1} = x^n + dt v^{n+1} for fluid particles (walls stay: their motion moves them), the state in cell
+    """x^{n+1} = x^n + dt[0] v^{n+1} for fluid particles (walls stay: their motion moves them), the state in cell
     order, the stiffness sums by id for the next warm start, and the largest |v|^2 of owned fluid [m^2/s^2]."""
     i = wp.tid()
     a = rec.x_rho[i]
@@ -583,7 +619,7 @@ def finish_step(
     v = xyz(rec.v_p[i])
     if a[3] > 0.0:
         v = vel[i]
-        x = wrap_position(consts, x + dt * v)
+        x = wrap_position(consts, x + dt[0] * v)
         if owns(consts, x):
             wp.atomic_max(speed2_out, 0, wp.dot(v, v))
     x_out[i] = x

@@ -106,8 +106,9 @@ def _error_finish(
         rhodot = q.rhodot
         if inputs.density_weight == 0.0 and rho < inputs.divergence_floor:
             rhodot = 0.0  # a particle short of neighbours (free surface, spray) may converge or diverge freely
-        e = inputs.density_weight * wp.min(rho - rest, inputs.error_cap) + inputs.dt * rhodot
-        k = _step(inputs, e * inputs.alpha[i] / (inputs.dt * inputs.dt * rho), inputs.kappa[i])
+        dt = inputs.dt[0]
+        e = inputs.density_weight * wp.min(rho - rest, inputs.error_cap) + dt * rhodot
+        k = _step(inputs, e * inputs.alpha[i] / (dt * dt * rho), inputs.kappa[i])
         # Projected Jacobi: a negative error may take back pressure applied earlier (the warm start's included)
         # but never make the total negative, so a free surface is never pulled and an over-pressure relaxes.
         total = outputs.kappa_sum[i]
@@ -118,7 +119,7 @@ def _error_finish(
             k = wp.max(k, -total)
         outputs.kappa[i] = k
         if q.fluid and owns(consts, q.x):
-            wp.atomic_add(outputs.error_sum, 0, r)
+            wp.atomic_add(outputs.error_sum, 0, wp.int64(r * RHO_SUM_SCALE))
 
 
 ERROR = NeighbourPass(
@@ -189,7 +190,7 @@ def _correct_finish(
     i: int, q: CorrectParticle, consts: SphConstants, rec: Records, inputs: DfsphInputs, outputs: DfsphOutputs
 ):
     if q.active:
-        outputs.vel[i] = inputs.vel[i] + inputs.dt * q.dv
+        outputs.vel[i] = inputs.vel[i] + inputs.dt[0] * q.dv
     # Walls do not move, but their stiffness adds up like the fluid's (the warm start, the projection).
     if inputs.accumulate != 0 and _solving(inputs):
         outputs.kappa_sum[i] = outputs.kappa_sum[i] + inputs.kappa[i]

@@ -456,6 +456,13 @@ RECORD_NEIGHBOURS = NeighbourPass(
 )
 
 
+@wp.kernel
+def list_fits(most: wp.array[int], width: int, fits_out: wp.array[int]):
+    """One thread, after RECORD_NEIGHBOURS: 1 if every particle's neighbours fitted in the list's ``width``, else 0
+    (a captured step then skips its passes, and the host builds the list wider: ``warp_sph.clock``)."""
+    fits_out[0] = int(most[0] <= width)
+
+
 def list_strides(device, n: int, width: int) -> tuple:
     """``(stride_i, stride_k)`` of a :class:`NeighbourList` of ``n`` particles and ``width`` on ``device``: column by
     column on the GPU, row by row elsewhere. The loops read the strides at run time (on the CPU a 3D solve step

@@ -62,6 +62,36 @@ def test_device_clock_is_the_host_loop_bit_for_bit(name, solver, frames, device)
     assert not host.captured_step
 
 
+@pytest.mark.parametrize(
+    "name, spacing, frames",
+    [
+        ("dam_break_2d", None, (0.01, 0.02, 0.025)),  # walls, the first steps' long solves, the CFL's dt
+        ("taylor_green_2d", None, (0.01, 0.025)),  # every axis periodic (the enclosed solve), shifting's dt bound
+        ("wavemaker_2d", 0.02, (0.01, 0.025)),  # the moving piston and the damping zone after the step
+    ],
+)
+def test_dfsph_on_the_device_clock_is_the_host_loop_bit_for_bit(name, spacing, frames, device):
+    """DFSPH's solves run as device loops on the clock (``wp.capture_while`` on their convergence, which the host
+    loop reads in batches instead); both must take the same sweeps, so the same run. Both start with a neighbour
+    list too narrow for the first step: the host loop widens it within the step, the device clock finds the step
+    cannot be taken, widens it and takes the step again."""
+    host, dev = (_sim(name, device, clock, spacing=spacing, scheme="dfsph") for clock in (False, True))
+    assert DeviceClock.applies(dev)
+    for sim in (host, dev):
+        sim.scheme.neighbours = sim.scheme._new_list(4)
+    for t in frames:
+        host.advance_to(t)
+        dev.advance_to(t)
+        a, b = _state(host), _state(dev)
+        assert a[:3] == b[:3], f"t = {t}: (time, dt, steps) host {a[:3]} against device clock {b[:3]}"
+        for x, y, what in zip(a[3:], b[3:], ("position", "velocity", "density"), strict=False):
+            np.testing.assert_array_equal(x, y, err_msg=f"{what} at t = {t}")
+        assert host.scheme.totals["iterations"] == dev.scheme.totals["iterations"]
+    assert dev.scheme.neighbours.width == host.scheme.neighbours.width > 4
+    assert dev.scheme.flag_reads == 0 < host.scheme.flag_reads  # no host read of a solver's flag on the clock
+    assert dev.captured_step == (dev.device.is_cuda and wp.is_conditional_graph_supported())
+
+
 def test_device_clock_stops_at_the_host_loops_collapsed_step():
     """A dt floor crossed mid-frame stops both loops at the same step with the same message."""
     probe = _sim("dam_break_2d", "cpu", False)
@@ -82,8 +112,7 @@ def test_device_clock_stops_at_the_host_loops_collapsed_step():
 def test_device_clock_applies_only_where_a_step_needs_nothing_from_the_host():
     assert DeviceClock.applies(_sim("dam_break_2d", "cpu", True))
     assert DeviceClock.applies(_sim("wavemaker_2d", "cpu", True, spacing=0.02))  # walls and damping on the clock
-    dfsph = _sim("dam_break_2d", "cpu", True, scheme="dfsph")  # its solves read their done flags on the host
-    assert not DeviceClock.applies(dfsph) and not dfsph._use_device_clock()
+    assert DeviceClock.applies(_sim("dam_break_2d", "cpu", True, scheme="dfsph"))  # its solves as device loops
     timed = _sim("dam_break_2d", "cpu", True)
     timed.scheme.timer = StageTimer(timed.device)  # a stage timer synchronises the device between stages
     assert not DeviceClock.applies(timed)

@@ -57,7 +57,8 @@ def test_solver_system_is_symmetric_and_its_radius_estimated(device):
     unknowns = np.flatnonzero(alpha > 0.0)
     rho = s.rho.numpy()[:n]
     columns = []
-    s._in.solver, s._in.density_weight, s._in.done, s._in.omega, s._in.dt = 0, 0.0, s._never, 1.0, 1.0
+    s._in.solver, s._in.density_weight, s._in.done, s._in.omega = 0, 0.0, s._never, 1.0
+    s.dt_step.fill_(1.0)
     s._in.chebyshev = 0  # one plain sweep: k = D^-1 e
     s._in.divergence_floor = 0.0  # every unknown's row (the divergence solver leaves out particles short of neighbours)
     s._in.vel, s._out.vel, s._in.kappa, s._in.accumulate = s.vel, s.vel, s.kappa, 0

@@ -43,6 +43,7 @@ class DeviceClock:
         self.clock = wp.zeros(kc.CLOCK_SIZE, dtype=wp.float64, device=dev)
         self.flags = wp.zeros(1, dtype=int, device=dev)
         self.go = wp.zeros(1, dtype=int, device=dev)
+        self.taken = wp.ones(1, dtype=int, device=dev)  # a scheme without a step_taken flag takes every step
         self.capture = dev.is_cuda and wp.is_conditional_graph_supported()
         self._graphs = {}  # n_active -> graph
 
@@ -67,8 +68,22 @@ class DeviceClock:
         having done nothing, when the step cannot be captured on this device (the caller then runs the host loop).
         """
         sim, kc = self.sim, self.kc
-        if not before(sim.time, t):
-            return True
+        while before(sim.time, t):
+            flag = self._advance(t)
+            if flag is None:
+                return False
+            if flag != kc.FLAG_RETRY:
+                break
+            # A step found that it could not be taken as captured (its neighbour list overflowed): the scheme
+            # resizes on the host, the graphs (which hold the old arrays) go, and the loop goes on from that step.
+            sim.scheme.resize_for_step()
+            self._graphs = {}
+        return True
+
+    def _advance(self, t: float):
+        """One run of the step loop towards ``t``; returns the clock's flag (0: reached ``t``), or None where the
+        loop cannot be captured."""
+        sim, kc = self.sim, self.kc
         first = step_towards(sim.time, sim.dt, t)
         if not first >= sim.scene.time.dt_min:
             sim._fail_dt(first)
@@ -83,7 +98,7 @@ class DeviceClock:
             if graph is None:
                 graph = self._capture()
                 if graph is None:
-                    return False
+                    return None
                 self._graphs = {scheme.n_active: graph}  # a changed particle count invalidates the others
             wp.capture_launch(graph)
         else:
@@ -96,30 +111,44 @@ class DeviceClock:
         scheme.steps_taken = steps
         if flag == kc.FLAG_DT_TOO_SMALL:
             sim._fail_dt(step_towards(sim.time, sim.dt, t))
-        return True
+        return flag
 
     def _step(self):
         sim, kc, scheme = self.sim, self.kc, self.sim.scheme
         wp.launch(kc.clock_begin, 1, inputs=[self.clock], outputs=[scheme.dt_step], device=sim.device)
         scheme.step(sim.state, sim.state, None)
-        if sim.motion is not None:  # placed at the step's end time, read from the clock
-            sim.motion.apply(sim.state, None, scheme.n_active, time=self.clock, slot=kc.NOW)
-        if sim._damping:
-            sim._damp(scheme.dt_step)
+        taken = getattr(scheme, "step_taken", None)  # a scheme whose step may find it cannot be taken
+        if sim.motion is not None or sim._damping:
+            if taken is None:
+                self._after_step()
+            else:
+                wp.capture_if(taken, self._after_step)
         viscous = scheme.viscous_dt if math.isfinite(scheme.viscous_dt) else 1.0e300
+        dt_max = getattr(scheme, "dt_max", math.inf)
         wp.launch(
             kc.clock_end,
             1,
             inputs=[
                 wp.float64(scheme.cfl),
                 wp.float64(viscous),
+                wp.float64(dt_max if math.isfinite(dt_max) else 1.0e300),
                 wp.float64(sim.scene.time.dt_min),
                 scheme._dt_bound,
+                self.taken if taken is None else taken,
                 self.clock,
             ],
             outputs=[scheme.step_count, self.flags, self.go],
             device=sim.device,
         )
+
+    def _after_step(self):
+        """What the host loop does after a step: moving walls placed at the step's end time (read from the clock),
+        the damping zones with the step's dt."""
+        sim, kc, scheme = self.sim, self.kc, self.sim.scheme
+        if sim.motion is not None:
+            sim.motion.apply(sim.state, None, scheme.n_active, time=self.clock, slot=kc.NOW)
+        if sim._damping:
+            sim._damp(scheme.dt_step)
 
     def _capture(self):
         """The step loop as a CUDA graph, or None (with one warning) where capture fails on this device."""

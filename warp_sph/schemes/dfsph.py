@@ -134,8 +134,15 @@ class Dfsph(Scheme):
 
     Attributes:
         lambda_max: The solvers' largest eigenvalue (Jacobi-scaled) at the start of the run (``prepare``).
-        last: The last step's iterations and mean errors per solver.
-        totals: Host counters over the run: steps, density and divergence iterations, host reads of the flags.
+        last: The last step's iterations and mean errors per solver (read from the device).
+        totals: Counters since :meth:`reset_totals` (the start): steps, density and divergence iterations, the
+            density solver's mean error (summed on the device, ``kernels.dfsph.tally_step``), host reads of the
+            solvers' flags.
+        dt_step, step_count: (1,) the step [s] the passes read and the steps taken, on the device (the host loop
+            fills them; the device clock writes them: ``warp_sph.clock``).
+        step_taken: (1,) int: 0 where a step on the device clock found its neighbour list overflowed and did
+            nothing (the clock then stops, :meth:`resize_for_step` builds the list wider, and the step is taken
+            again).
     """
 
     weakly_compressible = False
@@ -162,6 +169,7 @@ class Dfsph(Scheme):
         # -A h c0 dt grad C; with no sound speed here, c0 dt is WCSPH's acoustic step's, cfl h, so that the shift
         # per step is the same (DFSPH's steps are longer: it shifts less per second).
         self.shifting = float(cfg.shifting) > 0.0
+        self._strain_over_cfl = SHIFT_STRAIN / self.cfl if self.shifting else 0.0  # kernels.dfsph.step_bound
         if self.shifting:
             self.consts.w_dp = float(kernel_values(self.consts.kernel, [model.dp], self.device)[0])
             self.consts.c0 = 1.0
@@ -174,6 +182,13 @@ class Dfsph(Scheme):
         period = model.period if model.period is not None else np.zeros(3)
         self.cells = CellList(*self.bounds, model.support, n, d, dev, period=period, align=self.align)
         self.sorted = Sorted(n, dev)
+        # The step on the device: its dt, the steps taken, the next step's bound (kernels.dfsph.step_bound) and
+        # whether a step on the device clock was taken; each solve's loop condition.
+        self.dt_step = wp.zeros(1, dtype=float, device=dev)
+        self.step_count = wp.zeros(1, dtype=int, device=dev)
+        self._dt_bound = wp.full(1, 1.0e30, dtype=float, device=dev)
+        self.step_taken = wp.ones(1, dtype=int, device=dev)
+        self._go = wp.zeros(1, dtype=int, device=dev)
         self.reach = wp.zeros(1, dtype=float, device=dev)  # records are evaluated where they were binned
         self.listed = ("cuda" if wp.get_device(dev).is_cuda else "cpu") in LIST_DEVICES
         if self.listed:
@@ -211,7 +226,7 @@ class Dfsph(Scheme):
         self._never = wp.zeros(2, dtype=int, device=dev)
         self.iterations = wp.zeros(2, dtype=int, device=dev)
         self.error = wp.zeros(2, dtype=float, device=dev)
-        self.error_sum = wp.zeros(1, dtype=float, device=dev)
+        self.error_sum = wp.zeros(1, dtype=wp.int64, device=dev)
         self.speed2 = wp.zeros(1, dtype=float, device=dev)
         self._in = kd.DfsphInputs()
         self._in.rho, self._in.alpha, self._in.kappa = self.rho, self.alpha, self.kappa
@@ -224,6 +239,7 @@ class Dfsph(Scheme):
         self._in.chebyshev = 0
         self._in.cheb_theta, self._in.cheb_delta, self._in.cheb_mu = 1.0, 0.5, 1.0
         self._in.iterations = self.iterations
+        self._in.dt = self.dt_step
         self.lambda_max = 1.0
         self._in.accumulate = 1
         # Every axis periodic: no free surface can form (kernels.dfsph: no projection, error from the mean).
@@ -239,8 +255,9 @@ class Dfsph(Scheme):
         self._out.rho, self._out.alpha, self._out.kappa = self.rho, self.alpha, self.kappa
         self._out.error_sum = self.error_sum
         self._out.force = wp.zeros(1, dtype=wp.vec3, device=dev)  # the force probes' array, on their first use
-        self.last = {"iterations": 0, "divergence_iterations": 0, "density_error": 0.0, "divergence_error": 0.0}
-        self.totals = {"steps": 0, "iterations": 0, "divergence_iterations": 0, "flag_reads": 0, "density_error": 0.0}
+        self.tally = wp.zeros(3, dtype=wp.float64, device=dev)  # kernels.dfsph.tally_step
+        self._tally_from = 0
+        self.flag_reads = 0
         self._n_fluid_active = float(model.n_fluid)
 
     # --- the Scheme interface ---------------------------------------------------------------------------
@@ -277,27 +294,66 @@ class Dfsph(Scheme):
             self._shift_in.mode = kcorr.SHIFT_STRAIN_ONLY
             self._shift(state)
             self._shift_in.mode = kcorr.SHIFT_AND_STRAIN
+        self._bound()
 
     def stable_dt(self) -> float:
         """dt = min(cfl dp / max |v|, dt_max, 0.125 h^2 / nu) [s], from the last step's velocities; with particle
-        shifting also at most SHIFT_STRAIN / max |S| (the strain rate at the last step's start)."""
-        vmax = math.sqrt(max(float(self.speed2.numpy()[0]), 0.0))
-        dt = self.cfl * self.model.dp / vmax if vmax > 0.0 else math.inf
-        if self.shifting:
-            strain = math.sqrt(max(float(self._shift_out.strain2.numpy()[0]), 0.0))
-            if strain > 0.0:
-                dt = min(dt, SHIFT_STRAIN / strain)
-        return min(dt, self.dt_max, self.viscous_dt)
+        shifting also at most SHIFT_STRAIN / max |S| (the strain rate at the last step's start). The same float64
+        expression as the device clock's (``kernels.clock.clock_end``) on the same float32 bound; NaN after a
+        blow-up."""
+        bound = float(self._dt_bound.numpy()[0])
+        if not math.isfinite(bound):
+            return math.nan
+        return min(self.cfl * bound, self.viscous_dt, self.dt_max)
+
+    def _bound(self):
+        """The next step's bound from this step's fastest speed (and strain rate), on the device."""
+        strain2 = self._shift_out.strain2 if self.shifting else self.speed2  # unread without shifting
+        wp.launch(
+            kd.step_bound,
+            1,
+            inputs=[self.speed2, strain2, float(self.model.dp), self._strain_over_cfl],
+            outputs=[self._dt_bound],
+            device=self.device,
+        )
+
+    @property
+    def last(self) -> dict:
+        it, err = self.iterations.numpy(), self.error.numpy()
+        return {
+            "iterations": int(it[0]),
+            "divergence_iterations": int(it[1]),
+            "density_error": float(err[0]),
+            "divergence_error": float(err[1]),
+        }
+
+    @property
+    def totals(self) -> dict:
+        tally = self.tally.numpy()
+        return {
+            "steps": self.steps_taken - self._tally_from,
+            "iterations": int(round(tally[0])),
+            "divergence_iterations": int(round(tally[1])),
+            "density_error": float(tally[2]),
+            "flag_reads": self.flag_reads,
+        }
+
+    def reset_totals(self):
+        """Counts :attr:`totals` from now (a benchmark's timed steps)."""
+        self.tally.zero_()
+        self._tally_from = self.steps_taken
+        self.flag_reads = 0
 
     def stats(self) -> dict:
         """The last step's iterations and mean errors (relative to rho0), and the run's means per step (the progress
         line and run.json show them)."""
-        steps = max(self.totals["steps"], 1)
+        totals = self.totals
+        steps = max(totals["steps"], 1)
         return {
             **self.last,
-            "mean_iterations": self.totals["iterations"] / steps,
-            "mean_divergence_iterations": self.totals["divergence_iterations"] / steps,
-            "mean_density_error": self.totals["density_error"] / steps,
+            "mean_iterations": totals["iterations"] / steps,
+            "mean_divergence_iterations": totals["divergence_iterations"] / steps,
+            "mean_density_error": totals["density_error"] / steps,
         }
 
     def boundary_forces(self, state: State) -> np.ndarray:
@@ -331,6 +387,7 @@ class Dfsph(Scheme):
             self.speed2.assign(arrays["dfsph_speed2"])
         if self.shifting and "dfsph_strain2" in arrays:
             self._shift_out.strain2.assign(arrays["dfsph_strain2"])
+        self._bound()
 
     def pressure_of(self, state: State) -> np.ndarray:
         """p_i = rho_i^2 (sum of both solvers' stiffness over the last step) [Pa], (n_active,) in state order."""
@@ -344,12 +401,28 @@ class Dfsph(Scheme):
         return self._pressure.numpy()[: self.n_active].copy()
 
     # --- the step ------------------------------------------------------------------------------------------
-    def step(self, state_in: State, state_out: State, dt: float):
-        """Advances ``state_in`` by ``dt`` [s] into ``state_out`` (cell order; may be ``state_in``)."""
-        dt = float(dt)
-        self._in.dt = dt
+    def step(self, state_in: State, state_out: State, dt: float | None):
+        """Advances ``state_in`` by ``dt`` [s] into ``state_out`` (cell order; may be ``state_in``).
+
+        With ``dt`` None the step reads its dt from :attr:`dt_step`, which the device clock sets, and runs each
+        solve as a device loop (``wp.capture_while`` on the solver's convergence): no host value enters it and the
+        host reads nothing, so the step can be captured in a CUDA graph. Its neighbour list cannot grow there: a
+        step whose list overflows does nothing but clear :attr:`step_taken`."""
+        on_clock = dt is None
+        if not on_clock:
+            self.dt_step.fill_(float(dt))
         with self.timer("neighbours"):
-            self.sort(state_in)
+            self.sort(state_in, on_clock)
+        if on_clock and self.listed:
+            wp.capture_if(self.step_taken, self._advance, on_clock=True, state_out=state_out)
+        else:
+            self._advance(on_clock, state_out)
+        if not on_clock:
+            self.steps_taken += 1
+
+    def _advance(self, on_clock: bool, state_out: State):
+        """The step after the neighbours (:meth:`step`)."""
+        with self.timer("neighbours"):
             self._gather(WARM_START)
         with self.timer("density"):
             self.rho_sum.zero_()
@@ -358,13 +431,13 @@ class Dfsph(Scheme):
         self.iterations.zero_()
         if self.divergence:
             with self.timer("divergence"):
-                self.solve(kd.DIVERGENCE_SOLVER, self.vel, 0.0, DIVERGENCE_MIN_ITERATIONS)
+                self.solve(kd.DIVERGENCE_SOLVER, self.vel, 0.0, DIVERGENCE_MIN_ITERATIONS, on_clock)
         with self.timer("forces"):
             self._in.vel, self._out.vel = self.vel, self.vel_star
             self._in.density_weight = self.xsph
             self._launch(self.forces_pass)
         with self.timer("pressure"):
-            self.solve(kd.DENSITY_SOLVER, self.vel_star, 1.0, DENSITY_MIN_ITERATIONS)
+            self.solve(kd.DENSITY_SOLVER, self.vel_star, 1.0, DENSITY_MIN_ITERATIONS, on_clock)
         with self.timer("contact"):
             self._in.vel, self._out.vel = self.vel_star, self.vel_star
             self._launch(kd.CONTACT)
@@ -380,7 +453,7 @@ class Dfsph(Scheme):
                     self.vel_star,
                     self.rho,
                     self.kappa_sum,
-                    dt,
+                    self.dt_step,
                 ],
                 outputs=[state_out.x, state_out.v, state_out.rho, state_out.ids, self.kappa_by_id, self.speed2],
                 device=self.device,
@@ -388,19 +461,8 @@ class Dfsph(Scheme):
         if self.shifting:
             with self.timer("shift"):
                 self._shift(state_out)
-        it = self.iterations.numpy()
-        err = self.error.numpy()
-        self.last = {
-            "iterations": int(it[0]),
-            "divergence_iterations": int(it[1]),
-            "density_error": float(err[0]),
-            "divergence_error": float(err[1]),
-        }
-        self.totals["steps"] += 1
-        self.totals["iterations"] += int(it[0])
-        self.totals["divergence_iterations"] += int(it[1])
-        self.totals["density_error"] += float(err[0])
-        self.steps_taken += 1
+        self._bound()
+        wp.launch(kd.tally_step, 1, inputs=[self.iterations, self.error], outputs=[self.tally], device=self.device)
 
     # --- stages ------------------------------------------------------------------------------------------------
     def _launch(self, spec):
@@ -428,12 +490,12 @@ class Dfsph(Scheme):
             device=self.device,
         )
 
-    def sort(self, state: State):
+    def sort(self, state: State, on_clock: bool = False):
         """Neighbours: bins ``state`` by cell and gathers it into the sorted, packed records (and, on the list
-        devices, records each particle's neighbours)."""
+        devices, records each particle's neighbours; ``on_clock``: without growing the list, see :meth:`step`)."""
         self.sorted.sort(self.cells, self.consts, state, self.device)
         if self.listed:
-            self._record_neighbours()
+            self._record_neighbours(on_clock)
 
     def _new_list(self, width: int) -> kn.NeighbourList:
         nb = kn.NeighbourList()
@@ -445,9 +507,9 @@ class Dfsph(Scheme):
         nb.stride_i, nb.stride_k = kn.list_strides(self.device, self.n, width)
         return nb
 
-    def _record_neighbours(self):
-        """The neighbour list of the sorted records; rebuilt wider (LIST_SLACK x the most crowded particle's
-        count) when a particle has more neighbours than it holds."""
+    def _record_neighbours(self, on_clock: bool = False):
+        """The neighbour list of the sorted records; rebuilt wider (:meth:`resize_for_step`) when a particle has
+        more neighbours than it holds. ``on_clock``: not rebuilt, :attr:`step_taken` says whether it fitted."""
         while True:
             nb = self.neighbours
             nb.most.zero_()
@@ -461,17 +523,27 @@ class Dfsph(Scheme):
                 nb,
                 self.device,
             )
-            most = int(nb.most.numpy()[0])
-            if most <= nb.width:
+            if on_clock:
+                wp.launch(kn.list_fits, 1, inputs=[nb.most, nb.width], outputs=[self.step_taken], device=self.device)
                 return
-            self.neighbours = self._new_list(max(most, int(math.ceil(LIST_SLACK * most))))
+            if not self.resize_for_step():
+                return
+
+    def resize_for_step(self) -> bool:
+        """Builds the neighbour list wider (LIST_SLACK x the most crowded particle's count of the last recording)
+        if that overflowed it; returns whether it did. The device clock calls it after a step it could not take."""
+        most = int(self.neighbours.most.numpy()[0])
+        if most <= self.neighbours.width:
+            return False
+        self.neighbours = self._new_list(max(most, int(math.ceil(LIST_SLACK * most))))
+        return True
 
     def spectral_radius(self) -> float:
         """lambda_max(D^-1 A) of the solvers' linear system at the sorted records' positions (after
         :meth:`wall_densities`), by power iteration: A k is the error that a velocity correction by k causes (the
         velocity pass from rest, then the error pass without the projection), D its diagonal (the factor)."""
         self._gather(0.0)
-        self._in.dt = 1.0  # A scales with dt^2 and D^-1 with 1 / dt^2: any dt
+        self.dt_step.fill_(1.0)  # A scales with dt^2 and D^-1 with 1 / dt^2: any dt
         self._launch(kd.FACTOR)
         alpha = self.alpha.numpy()[: self.n_active]
         moves = (alpha > 0.0).astype(np.float32)
@@ -515,9 +587,10 @@ class Dfsph(Scheme):
         w_in.ids, w_out.wall_rho_by_id = self.sorted.ids, self.wall_rho_by_id
         kn.launch(kd.WALL_DENSITY, self.cells, self.reach, self.consts, self.sorted.rec, w_in, w_out, self.device)
 
-    def solve(self, solver: int, vel: wp.array, density_weight: float, min_iterations: int):
+    def solve(self, solver: int, vel: wp.array, density_weight: float, min_iterations: int, on_clock: bool = False):
         """One of the two pressure solvers on ``vel`` (in place): the warm start (WARM_START times the last step's
-        stiffness of each particle), then Jacobi sweeps until the device's done flag is set."""
+        stiffness of each particle), then Jacobi sweeps until the device's done flag is set: read by the host after
+        each batch of sweeps, or (``on_clock``) the condition of a device loop, which the host never reads."""
         tolerance = self.tolerance[solver]
         kappa_sum = self.kappa_sum[solver]
         self._in.vel, self._out.vel = vel, vel
@@ -529,27 +602,38 @@ class Dfsph(Scheme):
         self._launch(kds.CORRECT)
         self._in.kappa, self._in.accumulate, self._in.done = self.kappa, 1, self.done
         self.error_sum.zero_()
+        sweep = (solver, tolerance, min_iterations)
+        if on_clock:
+            self._go.fill_(1)
+            wp.capture_while(self._go, self._sweep, sweep=sweep)
+            return
         sweeps, batch, limit = 0, min_iterations + 1, self.max_iterations + 1
         while sweeps < limit:
             for _ in range(min(batch, limit - sweeps)):
-                self._launch(kds.ERROR)
-                wp.launch(
-                    kd.converge,
-                    1,
-                    inputs=[
-                        solver,
-                        self._n_fluid_active,
-                        float(self.model.rho0),
-                        tolerance,
-                        min_iterations,
-                        self.max_iterations,
-                    ],
-                    outputs=[self.error_sum, self.iterations, self.error, self.done],
-                    device=self.device,
-                )
-                self._launch(kds.CORRECT)
+                self._sweep(sweep)
                 sweeps += 1
-            self.totals["flag_reads"] += 1
+            self.flag_reads += 1
             if self.done.numpy()[solver]:
                 break
             batch = 2 if sweeps == min_iterations + 1 else batch * 2
+
+    def _sweep(self, sweep: tuple):
+        """One sweep of ``sweep = (solver, tolerance, min_iterations)``: the error pass, the convergence test (which
+        sets the done flag and clears the device loop's condition), the velocity correction."""
+        solver, tolerance, min_iterations = sweep
+        self._launch(kds.ERROR)
+        wp.launch(
+            kd.converge,
+            1,
+            inputs=[
+                solver,
+                self._n_fluid_active,
+                float(self.model.rho0),
+                tolerance,
+                min_iterations,
+                self.max_iterations,
+            ],
+            outputs=[self.error_sum, self.iterations, self.error, self.done, self._go],
+            device=self.device,
+        )
+        self._launch(kds.CORRECT)
