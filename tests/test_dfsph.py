@@ -94,9 +94,9 @@ def _run_validate(case, resolution, device, tmp_path):
 def test_still_tank_ci(device, tmp_path):
     """``validate hydrostatic_2d --scheme dfsph`` at H/20 (dp = 0.02 m, h = 2 dp; 433 steps to 2 s, 11 density
     iterations per step with Chebyshev's sweeps, 25 with the relaxed Jacobi sweep alone). p = rho0 g (H - y) at
-    y = H/4, H/2, 3H/4 (mean over 1.5-2 s, relative to rho0 g H): measured 2.0 %, 1.5 %, 1.6 % (the issue's target
-    is 2 %). The deepest probe scatters with any change to the solve: at density tolerances 4.8e-4 to 5.2e-4 it read
-    0.2-2.7 % (Chebyshev) and 0.6-4.5 % (Jacobi alone); bound 4 %. Max speed at 2 s: measured 0.032 sqrt(g H),
+    y = H/4, H/2, 3H/4 (mean of 101 samples over 1.5-2 s, relative to rho0 g H): measured 1.9 %, 1.4 %, 1.2 % (the
+    issue's target is 2 %). A step's pressure alternates from step to step (the deepest probe's standard deviation
+    is 13 % of rho0 g H); with 11 samples, as before, the mean read 0.2-4.8 % as the solve changed; bound 4 %. Max speed at 2 s: measured 0.032 sqrt(g H),
     bound 0.08. Kinetic energy per unit volume at 2 s: measured 1.0e-4 rho0 g H, bound 3e-4 (WCSPH's 1e-5 target
     is missed: each step leaves the velocity noise of a solve stopped at 0.05 % mean compression). No particle in
     a wall; every step's solve converged."""

@@ -125,7 +125,12 @@ def hydrostatic_2d(resolution, device, out):
     depth, width = scene.fluid_blocks[0].max[1], scene.fluid_blocks[0].max[0]
     gauges = [p for p in scene.probes if p.type == "pressure"]
     sim = Simulation(scene, device=device)
-    ts, series = _probe_series(sim, 0.05 * np.arange(1, 41))
+    # The mean over 1.5-2 s from a sample every 5 ms (every 50 ms before): a DFSPH step's pressure swings from step to
+    # step (on the still tank at H/20 its deepest probe's standard deviation is 13 % of rho0 g H, alternating
+    # between steps), so 11 samples would leave the mean +-4 % of noise; WCSPH's pressure is smooth and reads the
+    # same either way.
+    times = np.concatenate([0.05 * np.arange(1, 30), 1.5 + 0.005 * np.arange(101)])
+    ts, series = _probe_series(sim, times)
     late = ts >= 1.5 - 1e-9
     scale = 1000.0 * G * depth
     rows, metrics = [], []
