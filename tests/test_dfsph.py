@@ -96,10 +96,10 @@ def test_still_tank_ci(device, tmp_path):
     iterations per step with Chebyshev's sweeps, 25 with the relaxed Jacobi sweep alone). p = rho0 g (H - y) at
     y = H/4, H/2, 3H/4 (mean of 101 samples over 1.5-2 s, relative to rho0 g H): measured 1.9 %, 1.4 %, 1.2 % (the
     issue's target is 2 %). A step's pressure alternates from step to step (the deepest probe's standard deviation
-    is 13 % of rho0 g H); with 11 samples, as before, the mean read 0.2-4.8 % as the solve changed; bound 4 %. Max speed at 2 s: measured 0.032 sqrt(g H),
-    bound 0.08. Kinetic energy per unit volume at 2 s: measured 1.0e-4 rho0 g H, bound 3e-4 (WCSPH's 1e-5 target
-    is missed: each step leaves the velocity noise of a solve stopped at 0.05 % mean compression). No particle in
-    a wall; every step's solve converged."""
+    is 13 % of rho0 g H); with 11 samples, as before, the mean read 0.2-4.8 % as the solve changed; bound 4 %. Max
+    speed at 2 s: measured 0.041 sqrt(g H), bound 0.08. Kinetic energy per unit volume at 2 s: measured 1.2e-4
+    rho0 g H, bound 3e-4 (WCSPH's 1e-5 target is missed: particle noise that no solver setting changed and that
+    only dissipation removes, docs/validation.md). No particle in a wall; every step's solve converged."""
     sim, _rows, metrics, _plots = _run_validate("hydrostatic_2d", 20, device, tmp_path)
     print([(m[0], round(m[1], 5)) for m in metrics], sim.scheme.stats())
     value = {name: v for name, v, _target in metrics}

@@ -602,25 +602,23 @@ class Dfsph(Scheme):
         self._launch(kds.CORRECT)
         self._in.kappa, self._in.accumulate, self._in.done = self.kappa, 1, self.done
         self.error_sum.zero_()
-        sweep = (solver, tolerance, min_iterations)
         if on_clock:
             self._go.fill_(1)
-            wp.capture_while(self._go, self._sweep, sweep=sweep)
+            wp.capture_while(self._go, self._sweep, solver=solver, tolerance=tolerance, min_iterations=min_iterations)
             return
         sweeps, batch, limit = 0, min_iterations + 1, self.max_iterations + 1
         while sweeps < limit:
             for _ in range(min(batch, limit - sweeps)):
-                self._sweep(sweep)
+                self._sweep(solver, tolerance, min_iterations)
                 sweeps += 1
             self.flag_reads += 1
             if self.done.numpy()[solver]:
                 break
             batch = 2 if sweeps == min_iterations + 1 else batch * 2
 
-    def _sweep(self, sweep: tuple):
-        """One sweep of ``sweep = (solver, tolerance, min_iterations)``: the error pass, the convergence test (which
-        sets the done flag and clears the device loop's condition), the velocity correction."""
-        solver, tolerance, min_iterations = sweep
+    def _sweep(self, solver: int, tolerance: float, min_iterations: int):
+        """One sweep of ``solver``: the error pass, the convergence test (which sets the done flag and clears the
+        device loop's condition), the velocity correction."""
         self._launch(kds.ERROR)
         wp.launch(
             kd.converge,
