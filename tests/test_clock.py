@@ -74,7 +74,8 @@ def test_dfsph_on_the_device_clock_is_the_host_loop_bit_for_bit(name, spacing, f
     """DFSPH's solves run as device loops on the clock (``wp.capture_while`` on their convergence, which the host
     loop reads in batches instead); both must take the same sweeps, so the same run. Both start with a neighbour
     list too narrow for the first step: the host loop widens it within the step, the device clock finds the step
-    cannot be taken, widens it and takes the step again."""
+    cannot be taken, widens it and takes the step again. Between frames a force probe's host-side sort widens a
+    narrow list again, so a captured step (GPU) must be captured anew with the new list."""
     host, dev = (_sim(name, device, clock, spacing=spacing, scheme="dfsph") for clock in (False, True))
     assert DeviceClock.applies(dev)
     for sim in (host, dev):
@@ -87,6 +88,10 @@ def test_dfsph_on_the_device_clock_is_the_host_loop_bit_for_bit(name, spacing, f
         for x, y, what in zip(a[3:], b[3:], ("position", "velocity", "density"), strict=False):
             np.testing.assert_array_equal(x, y, err_msg=f"{what} at t = {t}")
         assert host.scheme.totals["iterations"] == dev.scheme.totals["iterations"]
+        for sim in (host, dev):
+            sim.scheme.neighbours = sim.scheme._new_list(4)
+            sim.wall_forces()  # sorts and records on the host: the list grows outside the clock
+    assert dev.scheme.arrays_version == 1 + len(frames)  # the first step's growth, then one per probe
     assert dev.scheme.neighbours.width == host.scheme.neighbours.width > 4
     assert dev.scheme.flag_reads == 0 < host.scheme.flag_reads  # no host read of a solver's flag on the clock
     assert dev.captured_step == (dev.device.is_cuda and wp.is_conditional_graph_supported())

@@ -45,7 +45,7 @@ class DeviceClock:
         self.go = wp.zeros(1, dtype=int, device=dev)
         self.taken = wp.ones(1, dtype=int, device=dev)  # a scheme without a step_taken flag takes every step
         self.capture = dev.is_cuda and wp.is_conditional_graph_supported()
-        self._graphs = {}  # n_active -> graph
+        self._graphs = {}  # (n_active, the scheme's arrays_version) -> graph
 
     @property
     def captured(self) -> bool:
@@ -75,9 +75,9 @@ class DeviceClock:
             if flag != kc.FLAG_RETRY:
                 break
             # A step found that it could not be taken as captured (its neighbour list overflowed): the scheme
-            # resizes on the host, the graphs (which hold the old arrays) go, and the loop goes on from that step.
+            # resizes on the host (a new arrays_version, so the graph is captured again) and the loop goes on
+            # from that step.
             sim.scheme.resize_for_step()
-            self._graphs = {}
         return True
 
     def _advance(self, t: float):
@@ -94,12 +94,15 @@ class DeviceClock:
         self.flags.zero_()
         self.go.fill_(1)
         if self.capture:
-            graph = self._graphs.get(scheme.n_active)
+            # A graph holds the arrays it was captured with: a scheme that replaces one (DFSPH's neighbour list,
+            # grown on the clock or by a host-side sort between frames) counts it in arrays_version.
+            key = (scheme.n_active, getattr(scheme, "arrays_version", 0))
+            graph = self._graphs.get(key)
             if graph is None:
                 graph = self._capture()
                 if graph is None:
                     return None
-                self._graphs = {scheme.n_active: graph}  # a changed particle count invalidates the others
+                self._graphs = {key: graph}  # a changed particle count or array invalidates the others
             wp.capture_launch(graph)
         else:
             wp.capture_while(self.go, self._step)

@@ -143,6 +143,8 @@ class Dfsph(Scheme):
         step_taken: (1,) int: 0 where a step on the device clock found its neighbour list overflowed and did
             nothing (the clock then stops, :meth:`resize_for_step` builds the list wider, and the step is taken
             again).
+        arrays_version: Counts the step's arrays replaced (the neighbour list grown), so that the device clock
+            captures its graph again.
     """
 
     weakly_compressible = False
@@ -189,6 +191,7 @@ class Dfsph(Scheme):
         self._dt_bound = wp.full(1, 1.0e30, dtype=float, device=dev)
         self.step_taken = wp.ones(1, dtype=int, device=dev)
         self._go = wp.zeros(1, dtype=int, device=dev)
+        self.arrays_version = 0
         self.reach = wp.zeros(1, dtype=float, device=dev)  # records are evaluated where they were binned
         self.listed = ("cuda" if wp.get_device(dev).is_cuda else "cpu") in LIST_DEVICES
         if self.listed:
@@ -536,6 +539,7 @@ class Dfsph(Scheme):
         if most <= self.neighbours.width:
             return False
         self.neighbours = self._new_list(max(most, int(math.ceil(LIST_SLACK * most))))
+        self.arrays_version += 1  # a captured step holds the old list (warp_sph.clock)
         return True
 
     def spectral_radius(self) -> float:
