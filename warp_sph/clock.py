@@ -15,7 +15,9 @@ from the host: one process (no exchange between ranks), a scheme with device-sid
 ``step_count``) and no stage timer. Moving walls are placed from the clock's time after the step
 (``kernels.clock.NOW``) and damping zones read the step's dt from the device, as the host loop's step does
 with its own values. Escaped particles are removed and blow-ups reported at the frame (and probe
-sample) boundaries rather than every ``CHECK_INTERVAL`` steps.
+sample) boundaries rather than every ``CHECK_INTERVAL`` steps. DFSPH's solves are device loops inside the step
+(nested ``wp.capture_while``); a step that finds it cannot be taken as captured (its neighbour list full) clears
+the scheme's ``step_taken``, and the loop stops with ``FLAG_RETRY`` for the host to resize and go on.
 """
 
 import math

@@ -13,9 +13,10 @@ shifting, SHIFT_STRAIN / max |strain rate|.
 The solvers' iterations are Jacobi sweeps of two passes over neighbours (the error and its stiffness, then
 the velocity correction), accelerated by Chebyshev's semi-iteration (CHEBYSHEV_CONDITION); their mean-error
 reduction and the convergence test stay on the device (a one-thread kernel sets a done flag that the following
-passes obey), and the host reads the flag only after a batch of iterations (``min_iterations + 1`` sweeps, then
-2, 4, 8, ...): a converged solver's extra sweeps cost a launch each, not a round trip per iteration. The
-equations are in :mod:`warp_sph.kernels.dfsph`.
+passes obey). Stepped from the host, the host reads the flag only after a batch of iterations (``min_iterations +
+1`` sweeps, then 2, 4, 8, ...): a converged solver's extra sweeps cost a launch each, not a round trip per
+iteration. On the device clock (``warp_sph.clock``, the default on a GPU) each solve is a device loop on the flag
+and the host reads nothing, so a frame is one CUDA graph. The equations are in :mod:`warp_sph.kernels.dfsph`.
 """
 
 import math
