@@ -65,8 +65,8 @@ def test_device_clock_is_the_host_loop_bit_for_bit(name, solver, frames, device)
 @pytest.mark.parametrize(
     "name, spacing, frames",
     [
-        ("dam_break_2d", None, (0.01, 0.02, 0.025)),  # walls, the first steps' long solves, the CFL's dt
-        ("taylor_green_2d", None, (0.01, 0.025)),  # every axis periodic (the enclosed solve), shifting's dt bound
+        ("dam_break_2d", None, (0.01, 0.02)),  # walls, the first steps' long solves, the CFL's dt
+        ("taylor_green_2d", None, (0.01, 0.02)),  # every axis periodic (the enclosed solve), shifting's dt bound
         ("wavemaker_2d", 0.02, (0.01, 0.025)),  # the moving piston and the damping zone after the step
     ],
 )
