@@ -111,7 +111,7 @@ def bench_warp_sph(dp, ratio, integrator, device, steps, warmup, profile_steps, 
     t_start = sim.time
     if scheme == "dfsph":
         sim.scheme.reset_totals()  # the timed steps' iterations only
-    per_step = []  # DFSPH: each timed step's density iterations (its step reads them back anyway)
+    per_step = []  # DFSPH: each timed step's density iterations (read after the step, which waits for its dt anyway)
 
     def step():
         sim.step()

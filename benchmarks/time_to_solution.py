@@ -83,7 +83,7 @@ def run(case, scheme, device, big_t, resolution_2d, dp_3d, lists=None, kernel=No
         "scheme": scheme
         + {None: "", True: " (lists)", False: " (cells)"}[lists]
         + ("" if kernel is None else f", {kernel[0]} h = {kernel[1]:g} dp")
-        + (" (host loop)" if host_loop and sim.device.is_cuda else ""),
+        + (" (host loop)" if host_loop else ""),
         "captured": sim.captured_step,
         "fluid": sim.n_fluid,
         "boundary": sim.n_boundary,
