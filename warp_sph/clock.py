@@ -98,7 +98,7 @@ class DeviceClock:
         if self.capture:
             # A graph holds the arrays it was captured with: a scheme that replaces one (DFSPH's neighbour list,
             # grown on the clock or by a host-side sort between frames) counts it in arrays_version.
-            key = (scheme.n_active, getattr(scheme, "arrays_version", 0))
+            key = (scheme.n_active, scheme.arrays_version)
             graph = self._graphs.get(key)
             if graph is None:
                 graph = self._capture()
@@ -122,21 +122,20 @@ class DeviceClock:
         sim, kc, scheme = self.sim, self.kc, self.sim.scheme
         wp.launch(kc.clock_begin, 1, inputs=[self.clock], outputs=[scheme.dt_step], device=sim.device)
         scheme.step(sim.state, sim.state, None)
-        taken = getattr(scheme, "step_taken", None)  # a scheme whose step may find it cannot be taken
+        taken = scheme.step_taken  # None unless a step may find it cannot be taken
         if sim.motion is not None or sim._damping:
             if taken is None:
                 self._after_step()
             else:
                 wp.capture_if(taken, self._after_step)
         viscous = scheme.viscous_dt if math.isfinite(scheme.viscous_dt) else 1.0e300
-        dt_max = getattr(scheme, "dt_max", math.inf)
         wp.launch(
             kc.clock_end,
             1,
             inputs=[
                 wp.float64(scheme.cfl),
                 wp.float64(viscous),
-                wp.float64(dt_max if math.isfinite(dt_max) else 1.0e300),
+                wp.float64(scheme.dt_max if math.isfinite(scheme.dt_max) else 1.0e300),
                 wp.float64(sim.scene.time.dt_min),
                 scheme._dt_bound,
                 self.taken if taken is None else taken,

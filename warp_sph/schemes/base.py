@@ -2,6 +2,7 @@
 
 import abc
 import contextlib
+import math
 import time
 
 import numpy as np
@@ -83,9 +84,18 @@ class Scheme(abc.ABC):
         halfway: None, or a callable a step calls with its half-step records (``Records``) and their particle
             ids before evaluating them, where the scheme has a half step (a decomposed run refreshes its halo
             copies there; it may synchronise and communicate, so a run that sets it is not captured).
+        dt_max: Class attribute unless the scheme bounds its step: the longest step [s] (the device clock's
+            ``clock_end`` bounds the next dt by it).
+        step_taken: Class attribute None unless a step may find, on the device clock, that it cannot be taken:
+            then a (1,) int array the step clears (``warp_sph.clock``: the clock stops and calls
+            ``resize_for_step``).
+        arrays_version: Counts the arrays a step uses being replaced (a captured graph holds the old ones).
     """
 
     weakly_compressible = True
+    dt_max = math.inf
+    step_taken = None
+    arrays_version = 0
 
     def __init__(self, model: Model, scene, device, capacity: int = None, bounds: tuple = None, align: tuple = None):
         self.model = model
