@@ -478,6 +478,16 @@ def check_fluid(
         wp.atomic_min(first_out, CHECK_OUTSIDE, pid)
 
 
+@wp.kernel
+def tait_pressure_of(rho0: wp.float64, b_tait: wp.float64, rho: wp.array[float], p_out: wp.array[float]):
+    """p_i = B ((rho_i / rho0)^7 - 1) [Pa], evaluated in float64 and rounded to float32 as the host's
+    ``Model.pressure`` is (the step's ``tait_pressure`` is float32 throughout)."""
+    i = wp.tid()
+    s = wp.float64(rho[i]) / rho0
+    s2 = s * s
+    p_out[i] = float(b_tait * (s2 * s2 * s2 * s - wp.float64(1.0)))
+
+
 # --- the force the fluid exerts on each boundary particle (force probes) -------------------------------
 
 

@@ -35,18 +35,24 @@ from collections import deque
 from types import SimpleNamespace
 
 import numpy as np
+import warp as wp
 
-from warp_sph.smoothing import kernel_params, kernel_values
+from warp_sph.kernels import probes as kp
+from warp_sph.smoothing import kernel_params
+from warp_sph.state import State
 
-
-def _kernel_values(sim, r):
-    """W(r, h) [1/m^d] of the simulation's kernel at distances ``r`` [m], by the device functions."""
-    m = sim.model
-    return kernel_values(kernel_params(sim.scene.solver.kernel, m.dimensions, m.h), r, sim.device)
+# What a sample reads of the device's sums (``kernels.probes``): their fixed points.
+_FRACTION = 1.0 / float(2.0**40)
+_PRESSURE = 1.0 / float(2.0**20)
 
 
 class Probes:
     """The scene's probes, evaluated on a simulation's particles.
+
+    Every probe but the force probes is evaluated on the device (``kernels.probes.sample_probes``: one pass over
+    the fluid particles adds each to the sample points it reaches, in fixed-point sums), so a sample copies a few
+    sums to the host, not the particles. A decomposed run gathers its fluid on rank 0 and evaluates it there the
+    same way, so it writes what one rank would.
 
     Args:
         sim: The :class:`~warp_sph.simulation.Simulation` (for the scene, kernel and particle mass).
@@ -76,6 +82,10 @@ class Probes:
             self.names.append(p.name or default)
         self._wall_forces = None  # (step, forces, positions) of every boundary particle at the last sample
         self._wants_forces = any(p.type == "force_component" for p in self.specs)
+        self._wants_particles = any(p.type != "force_component" for p in self.specs)
+        self._wants_pressure = any(p.type == "pressure" for p in self.specs)
+        if self._wants_particles:
+            self._build_tables()
 
     def __len__(self):
         return len(self.specs)
@@ -83,39 +93,178 @@ class Probes:
     def header(self) -> str:
         return ",".join(["time"] + self.names)
 
-    def sample(self) -> list:
-        """Current values of every probe (NaN where a pressure probe is dry); None on a rank other than 0 of a
-        decomposed run, which only takes part in gathering the particles."""
+    # --- the sample points, built once ---------------------------------------------------------------
+    def _build_tables(self):
+        sim, m = self.sim, self.sim.model
+        up = m.up_axis
+        floor = float(m.domain_min[up])
+        self._ds = 0.25 * m.dp  # a height line's samples: dp/4 apart (2.5 % of a wave 10 dp high)
+        # Samples from the floor to one support above the domain's top, which holds every fluid particle.
+        count = int(math.floor((float(m.domain_max[up]) + m.support - floor) / self._ds)) + 1
+        feet, self._lines = [], {}
+        for k, p in enumerate(self.specs):
+            if p.type == "height":
+                foot = np.zeros(3)
+                foot[: m.dimensions] = np.asarray(p.position, dtype=np.float64)[: m.dimensions]
+                foot[up] = floor
+                self._lines[k] = (len(feet) * count, count)
+                feet.append(foot)
+        self._line_ys = floor + self._ds * np.arange(count)
+        point_row = len(feet) * count
+        centres, reaches, firsts, sizes, points, self._groups = [], [], [], [], [], {}
+        for k, p in enumerate(self.specs):
+            if p.type == "pressure":
+                read, hydro = self._read_points(p)
+                centre = read.mean(axis=0)
+                self._groups[k] = (point_row + len(points), len(read), hydro)
+                centres.append(centre)
+                reaches.append(float(np.linalg.norm(read - centre[None, :], axis=1).max()) + m.support)
+                firsts.append(len(points))
+                sizes.append(len(read))
+                points.extend(read)
+        dev = sim.device
+
+        def vec3s(rows):
+            return wp.array(np.asarray(rows, dtype=np.float32).reshape(-1, 3), dtype=wp.vec3, device=dev)
+
+        def ints(values):
+            return wp.array(np.asarray(values, dtype=np.int32), dtype=int, device=dev)
+
+        t = kp.ProbeTables()
+        t.kernel = kernel_params(sim.scene.solver.kernel, m.dimensions, m.h)
+        t.mass = float(m.mass)
+        t.n_fluid = int(sim.n_fluid)
+        t.up = int(up)
+        t.ds = float(self._ds)
+        t.line_foot = vec3s(feet)
+        t.line_first = ints([self._lines[k][0] for k in sorted(self._lines)])
+        t.line_count = ints([count] * len(feet))
+        t.group_centre = vec3s(centres)
+        t.group_reach = wp.array(np.asarray(reaches, dtype=np.float32), dtype=float, device=dev)
+        t.group_first = ints(firsts)
+        t.group_count = ints(sizes)
+        t.points = vec3s(points)
+        t.point_row = int(point_row)
+        self._tables = t
+        s = kp.ProbeSums()
+        s.sums = wp.zeros((max(point_row + len(points), 1), 2), dtype=wp.int64, device=dev)
+        s.front = wp.zeros(3, dtype=float, device=dev)
+        s.speed2 = wp.zeros(1, dtype=wp.float64, device=dev)
+        s.count = wp.zeros(1, dtype=int, device=dev)
+        s.v2 = wp.zeros(1, dtype=wp.float64, device=dev)
+        self._sums = s
+        self._no_pressure = wp.zeros(1, dtype=float, device=dev)  # read by no point when no pressure probe
+
+    def _read_points(self, p):
+        """``(points (k, 3), hydro (k,))``: where pressure probe ``p`` reads [m] and what each reading adds to
+        carry it back to the face [Pa] (see the module docstring)."""
+        m = self.sim.model
+        d = m.dimensions
+        point = np.zeros(3)
+        point[:d] = np.asarray(p.point, dtype=np.float64)[:d]
+        normal = getattr(p, "normal", None)
+        if normal is None or not np.any(normal):  # no normal (the zero vector): a point probe
+            return point[None, :], np.zeros(1)
+        n = np.zeros(3)
+        n[:d] = np.asarray(normal, dtype=np.float64)[:d]
+        n /= np.linalg.norm(n)
+        g = np.zeros(3)
+        g[:d] = m.gravity[:d]
+        diameter = float(getattr(p, "diameter", 0.0) or 0.0)
+        faces = [np.pad(f, (0, 3 - d)) for f in self._face_points(point[:d], n[:d], diameter)]
+        read = np.array([f + m.half_support * n for f in faces])
+        hydro = np.array([m.rho0 * float(np.dot(g, f - r)) for f, r in zip(faces, read, strict=True)])
+        return read, hydro
+
+    # --- one sample ----------------------------------------------------------------------------------
+    def _particles(self):
+        """``(state, n)`` to evaluate: the simulation's own state on one process; on rank 0 of a decomposed run
+        its gathered fluid uploaded to this rank's device (None on the other ranks, which only help gather)."""
         sim = self.sim
+        if not sim.is_decomposed:
+            return sim.state, sim.scheme.n_active
         f = sim.fluid()
-        if self._wants_forces and (self._wall_forces is None or self._wall_forces[0] != sim.steps):
-            self._wall_forces = (sim.steps, *sim.wall_forces())
         if f is None:
             return None
+        d = sim.model.dimensions
+        n = len(f["density"])
+        x, v = np.zeros((n, 3), np.float32), np.zeros((n, 3), np.float32)
+        x[:, :d], v[:, :d] = f["position"], f["velocity"]
+        state = State(max(n, 1), sim.device)
+        if n:
+            state.upload(x, v, f["density"])
+        return state, n
+
+    def _evaluate(self):
+        """The device's sums for this sample as host values: ``(sums (rows, 2) float64, totals dict)``, or None on
+        a rank other than 0 of a decomposed run."""
+        got = self._particles()
+        if got is None:
+            return None
+        state, n = got
+        s = self._sums
+        if s.v2.shape[0] < n:
+            s.v2 = wp.zeros(n, dtype=wp.float64, device=self.sim.device)
+        s.sums.zero_()
+        s.front.fill_(-math.inf)
+        s.speed2.zero_()
+        s.count.zero_()
+        p = self.sim.scheme.pressure_array(state, n) if self._wants_pressure and n else self._no_pressure
+        if n:
+            wp.launch(
+                kp.sample_probes,
+                n,
+                inputs=[self._tables, state.x, state.v, state.rho, p, state.ids],
+                outputs=[s],
+                device=self.sim.device,
+            )
+        raw = s.sums.numpy()
+        sums = np.empty(raw.shape)
+        sums[:, 0] = raw[:, 0] * _FRACTION
+        sums[:, 1] = raw[:, 1] * _PRESSURE
+        totals = {
+            "count": int(s.count.numpy()[0]),
+            "front": s.front.numpy().astype(np.float64),
+            "speed2": float(s.speed2.numpy()[0]),
+            "v2": float(wp.utils.array_sum(s.v2, value_count=n)) if n else 0.0,
+        }
+        return sums, totals
+
+    def sample(self) -> list:
+        """Current values of every probe (NaN where a pressure probe is dry); None on a rank other than 0 of a
+        decomposed run, which only takes part in gathering."""
+        sim = self.sim
+        if self._wants_forces and (self._wall_forces is None or self._wall_forces[0] != sim.steps):
+            self._wall_forces = (sim.steps, *sim.wall_forces())
+        sums, totals = None, None
+        if self._wants_particles:
+            got = self._evaluate()
+            if got is None:
+                return None
+            sums, totals = got
+        elif not sim.is_root:
+            return None
         m = sim.model
-        x = f["position"].astype(np.float64)
-        v = f["velocity"].astype(np.float64)
-        rho = f["density"].astype(np.float64)
         out = []
         forces = {}
-        for p in self.specs:
+        for k, p in enumerate(self.specs):
             if p.type == "force_component":
                 key = id(p.force)
                 if key not in forces:
                     forces[key] = self._force(p.force)
                 out.append(forces[key][p.component])
             elif p.type == "front":
-                out.append(float(x[:, "xyz".index(p.axis)].max()))
+                out.append(float(totals["front"]["xyz".index(p.axis)]))
             elif p.type == "pressure":
-                out.append(self._pressure(p, x, rho, f["pressure"].astype(np.float64)))
+                out.append(self._pressure(k, sums))
             elif p.type == "height":
-                out.append(self._height(np.array(p.position), x, rho))
+                out.append(self._height(k, sums))
             elif p.type == "kinetic_energy":
-                out.append(float(0.5 * m.mass * np.sum(v * v)))
+                out.append(float(0.5 * m.mass * totals["v2"]))
             elif p.type == "mass":
-                out.append(float(m.mass * len(x)))
+                out.append(float(m.mass * totals["count"]))
             else:
-                out.append(float(np.sqrt(np.max(np.sum(v * v, axis=1)))) if len(v) else 0.0)
+                out.append(math.sqrt(totals["speed2"]) if totals["count"] else 0.0)
         return out
 
     def _force(self, p) -> dict:
@@ -138,36 +287,14 @@ class Probes:
             "Mz": float(moment[2]),
         }
 
-    def _weights(self, point, x):
-        m = self.sim.model
-        r = np.linalg.norm(x - point[None, :], axis=1)
-        near = r < m.support
-        return near, _kernel_values(self.sim, r[near])
-
-    def _pressure(self, p, x, rho, pressure):
-        """Pressure probe ``p``: a point, or a wall sensor (normal, diameter), see the module docstring."""
-        point = np.array(p.point, dtype=np.float64)
-        normal = getattr(p, "normal", None)
-        if normal is None or not np.any(normal):  # no normal (the zero vector): a point probe
-            return self._interpolate(point, x, rho, pressure)
-        m = self.sim.model
-        n = np.array(normal, dtype=np.float64)
-        n /= np.linalg.norm(n)
-        offset = m.half_support
-        g = m.gravity[: m.dimensions]
-        diameter = float(getattr(p, "diameter", 0.0) or 0.0)
-        # The particles any of the face's read points can reach, found once: each point then searches only
-        # them (the same particles and order as a search of all, so the same sums).
-        reach = 0.5 * diameter + offset + m.support
-        near = np.linalg.norm(x - point[None, :], axis=1) < reach
-        x, rho, pressure = x[near], rho[near], pressure[near]
-        values = []
-        for face in self._face_points(point, n, diameter):
-            probe = face + offset * n
-            value = self._interpolate(probe, x, rho, pressure)
-            values.append(value + m.rho0 * float(np.dot(g, face - probe)))
-        values = np.array(values)
-        return float(np.mean(values)) if np.all(np.isfinite(values)) else math.nan
+    def _pressure(self, k, sums):
+        """Pressure probe ``k`` from its read points' sums: Shepard's interpolation at each, carried back to the
+        face, averaged (see the module docstring); NaN where a read point has no fluid within the support."""
+        row, count, hydro = self._groups[k]
+        weight, weighted = sums[row : row + count, 0], sums[row : row + count, 1]
+        if np.any(weight <= 0.0):
+            return math.nan
+        return float(np.mean(weighted / weight + hydro))
 
     def _face_points(self, centre, normal, diameter):
         """Points covering a sensor face of ``diameter`` centred on ``centre`` (area-weighted: a square lattice
@@ -189,28 +316,12 @@ class Probes:
         t2 = np.cross(normal, t1)
         return [centre + a * t1 + b * t2 for a in ticks for b in ticks if a * a + b * b <= radius * radius + 1e-12]
 
-    def _interpolate(self, point, x, rho, pressure):
-        near, w = self._weights(point, x)
-        vol = self.sim.model.mass / rho[near]
-        s = np.sum(vol * w)
-        return float(np.sum(vol * w * pressure[near]) / s) if s > 0 else math.nan
-
-    def _height(self, position, x, rho):
+    def _height(self, k, sums):
+        """Height probe ``k`` from its line's volume fractions (see the module docstring)."""
         m = self.sim.model
-        up = m.up_axis
-        floor = float(m.domain_min[up])
-        horizontal = [a for a in range(m.dimensions) if a != up]
-        column = np.all([np.abs(x[:, a] - position[a]) < m.support for a in horizontal], axis=0)
-        if not np.any(column):
-            return floor
-        xc, vol = x[column], m.mass / rho[column]
-        top = xc[:, up].max() + m.support
-        ys = np.arange(floor, top, 0.25 * m.dp)
-        pts = np.repeat(position[None, : m.dimensions].astype(np.float64), len(ys), axis=0)
-        pts[:, up] = ys
-        r = np.linalg.norm(pts[:, None, :] - xc[None, :, :], axis=2)
-        w = _kernel_values(self.sim, r).reshape(r.shape)
-        fraction = w @ vol
+        floor = float(self._line_ys[0])
+        first, count = self._lines[k]
+        fraction, ys = sums[first : first + count, 0], self._line_ys
         wet = np.flatnonzero(fraction >= 0.5)
         # The column standing on the floor: its first wet point lies within one support of the floor (the
         # fraction is 1/2 at a wall face, less below it), and it goes on across dry gaps shorter than one

@@ -103,6 +103,7 @@ class Scheme(abc.ABC):
         self.device = wp.get_device(device)
         self.n = int(capacity) if capacity is not None else model.n
         self.n_active = self.n  # particles [0, n_active) take part; escaped fluid particles follow them
+        self._probe_pressure = None  # pressure_array's output, allocated on its first call
         self.bounds = bounds if bounds is not None else reach(model)
         self.align = align
         self.n_fluid = model.n_fluid
@@ -176,6 +177,22 @@ class Scheme(abc.ABC):
     def pressure_of(self, state: State) -> np.ndarray:
         """Pressure [Pa] of the particles ``[0, n_active)`` of ``state``, in its order (host array)."""
         return self.pressure(state.rho.numpy()[: self.n_active])
+
+    def pressure_array(self, state: State, n: int) -> wp.array:
+        """Pressure [Pa] of the particles ``[0, n)`` of ``state`` (its order) as a device array (device-side
+        probes); valid until the next call. Here the equation of state of each density, as :meth:`pressure`.
+        ``state`` may be another than the scheme's own (a decomposed run's gathered fluid)."""
+        if self._probe_pressure is None or self._probe_pressure.shape[0] < n:
+            self._probe_pressure = wp.zeros(max(n, 1), dtype=float, device=self.device)
+        m = self.model
+        wp.launch(
+            kw.tait_pressure_of,
+            n,
+            inputs=[wp.float64(m.rho0), wp.float64(m.b_tait), state.rho],
+            outputs=[self._probe_pressure],
+            device=self.device,
+        )
+        return self._probe_pressure
 
     def check(self, state: State) -> tuple:
         """Counts fluid particles that are non-finite or outside the domain.

@@ -395,14 +395,18 @@ class Dfsph(Scheme):
 
     def pressure_of(self, state: State) -> np.ndarray:
         """p_i = rho_i^2 (sum of both solvers' stiffness over the last step) [Pa], (n_active,) in state order."""
+        return self.pressure_array(state, self.n_active).numpy()[: self.n_active].copy()
+
+    def pressure_array(self, state: State, n: int) -> wp.array:
+        """:meth:`pressure_of` of particles ``[0, n)`` as a device array (valid until the next call)."""
         wp.launch(
             kd.pressure_by_id,
-            self.n_active,
+            n,
             inputs=[state.rho, state.ids, self.kappa_by_id],
             outputs=[self._pressure],
             device=self.device,
         )
-        return self._pressure.numpy()[: self.n_active].copy()
+        return self._pressure
 
     # --- the step ------------------------------------------------------------------------------------------
     def step(self, state_in: State, state_out: State, dt: float | None):
