@@ -233,3 +233,69 @@ def test_height_follows_the_surface_between_samples():
         (height,) = probes.sample()
         errors.append(abs(height - base - delta) / DP)
     assert max(errors) < 0.002, errors
+
+
+def test_device_probes_are_the_brute_force_sums(device):
+    """The device's probe pass (``kernels.probes.sample_probes``) against NumPy over every fluid particle, on a
+    3D tank 0.1 s after a dam-break-like release (so densities and velocities vary): each height sample's
+    volume fraction sum_j V_j W(x_s - x_j), each pressure probe's Shepard value sum V W p / sum V W (a wall
+    sensor with a disc face, and a point), front, kinetic energy, mass and max speed. The sums are fixed
+    point (2^-40 of a fraction, 2^-20 Pa) over float32 distances and kernel values, so they agree to about
+    float32's rounding, bounded at twice the measured: fractions 6e-6 relative (measured 3.1e-6, near the
+    kernel's edge) or 2e-9 absolute where one is below 1e-3 (9.1e-10); pressures 1e-7 (4.8e-8); the float64
+    sums of v.v 1e-12 (their order differs: state order against NumPy's id order)."""
+    from warp_sph.smoothing import kernel_params, kernel_values
+
+    dp = 0.02
+    scene = load_scene(
+        {
+            "dimensions": 3,
+            "particle_spacing": dp,
+            "gravity": [0.0, 0.0, -G],
+            "domain": {"min": [0.0, 0.0, 0.0], "max": [0.4, 0.2, 0.3]},
+            "fluid_blocks": [{"min": [0.0, 0.0, 0.0], "max": [0.16, 0.2, 0.2]}],
+            "boundaries": [{"type": "tank", "min": [0.0, 0.0, 0.0], "max": [0.4, 0.2, 0.3], "open_top": True}],
+            "probes": [
+                {"type": "height", "position": [0.05, 0.1, 0.0]},
+                {"type": "height", "position": [0.2, 0.1, 0.0]},
+                {"type": "pressure", "point": [0.0, 0.1, 0.05], "normal": [1.0, 0.0, 0.0], "diameter": 0.03},
+                {"type": "pressure", "point": [0.08, 0.1, 0.1]},
+                {"type": "front", "axis": "x"},
+                {"type": "kinetic_energy"},
+                {"type": "mass"},
+                {"type": "max_velocity"},
+            ],
+            "time": {"end": 0.1},
+        }
+    )
+    sim = Simulation(scene, device=device)
+    sim.advance_to(0.1)
+    probes = Probes(sim)
+    sums, _ = probes._evaluate()
+    values = dict(zip(probes.names, probes.sample(), strict=True))
+    m = sim.model
+    f = sim.fluid()
+    x, v = f["position"].astype(np.float64), f["velocity"].astype(np.float64)
+    vol = m.mass / f["density"].astype(np.float64)
+    kernel = kernel_params(scene.solver.kernel, 3, m.h)
+
+    def brute(points):
+        r = np.linalg.norm(points[:, None, :] - x[None, :, :], axis=2)
+        w = kernel_values(kernel, r, sim.device).reshape(r.shape)
+        return w @ vol, w @ (vol * f["pressure"])
+
+    for k, (first, count) in probes._lines.items():
+        foot = np.array(scene.probes[k].position, dtype=np.float64)
+        points = np.repeat(foot[None, :], count, axis=0)
+        points[:, 2] = probes._line_ys
+        fraction, _ = brute(points)
+        assert fraction.max() > 0.5  # the line crosses water
+        np.testing.assert_allclose(sums[first : first + count, 0], fraction, rtol=6e-6, atol=2e-9)
+    for k, (_, _, hydro) in probes._groups.items():
+        read, _ = probes._read_points(scene.probes[k])
+        weight, weighted = brute(read)
+        assert values[probes.names[k]] == pytest.approx(np.mean(weighted / weight + hydro), rel=1e-7)
+    assert values["front_x"] == x[:, 0].max()
+    assert values["kinetic_energy"] == pytest.approx(0.5 * m.mass * np.sum(v * v), rel=1e-12)
+    assert values["mass"] == m.mass * len(x)
+    assert values["max_velocity"] == pytest.approx(np.sqrt(np.max(np.sum(v * v, axis=1))), rel=1e-12)
