@@ -20,16 +20,9 @@ import warp as wp
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
-
-def _timed(fn, device, repeat):
-    fn()
-    wp.synchronize_device(device)
-    t0 = time.perf_counter()
-    for _ in range(repeat):
-        fn()
-    wp.synchronize_device(device)
-    return (time.perf_counter() - t0) / repeat
+from spheric2 import timed_steps  # noqa: E402 - after the path
 
 
 def _advance(sim, span, sample):
@@ -76,8 +69,8 @@ def main(argv=None):
         "fluid": sim.n_fluid,
         "boundary": sim.n_boundary,
         "ms_per_step": 1e3 * without / max(sim.steps - steps0 - steps, 1),
-        "ms_per_sample_device": 1e3 * _timed(probes.sample, sim.device, 20),
-        "ms_per_fluid_copy_baseline": 1e3 * _timed(sim.fluid, sim.device, 5),
+        "ms_per_sample_device": 1e3 * timed_steps(probes.sample, sim.device, 20, 1) / 20,
+        "ms_per_fluid_copy_baseline": 1e3 * timed_steps(sim.fluid, sim.device, 5, 1) / 5,
         "wall_per_sim_s_with_probes": with_probes / args.T,
         "wall_per_sim_s_without": without / args.T,
         "samples_per_sim_s": float(scene.output.probe_fps),
