@@ -28,18 +28,19 @@ _MAX_CELLS_PER_PARTICLE = 32
 CELLS_PER_SUPPORT = {"cpu": (2, 1), "cuda": (4, 3, 2, 1)}
 
 
-def _kind(device) -> str:
+def device_kind(device) -> str:
+    """``"cuda"`` or ``"cpu"``: the key of a per-device-kind setting (here and ``dfsph.LIST_DEVICES``)."""
     return "cuda" if wp.get_device(device).is_cuda else "cpu"
 
 
 def cell_choices(device) -> tuple:
     """The cells per support radius tried on ``device`` (a Warp device or its name), finest first."""
-    return CELLS_PER_SUPPORT[_kind(device)]
+    return CELLS_PER_SUPPORT[device_kind(device)]
 
 
 def cell_budget(device) -> int:
     """The cells per particle a grid on ``device`` may take before a coarser one is chosen."""
-    return CELLS_PER_PARTICLE[_kind(device)]
+    return CELLS_PER_PARTICLE[device_kind(device)]
 
 
 class CellList:

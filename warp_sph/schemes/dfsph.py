@@ -24,7 +24,7 @@ import math
 import numpy as np
 import warp as wp
 
-from warp_sph.cells import CellList
+from warp_sph.cells import CellList, device_kind
 from warp_sph.kernels import corrections as kcorr
 from warp_sph.kernels import dfsph as kd
 from warp_sph.kernels import dfsph_solver as kds
@@ -194,7 +194,7 @@ class Dfsph(Scheme):
         self._go = wp.zeros(1, dtype=int, device=dev)
         self.arrays_version = 0
         self.reach = wp.zeros(1, dtype=float, device=dev)  # records are evaluated where they were binned
-        self.listed = ("cuda" if wp.get_device(dev).is_cuda else "cpu") in LIST_DEVICES
+        self.listed = device_kind(dev) in LIST_DEVICES
         if self.listed:
             self._list_in = kn.ListInputs()
             self._list_in.radius = float(self.consts.kernel.support)
