@@ -35,12 +35,19 @@ def _cli(ranks, *args, timeout=600):
 
 
 def _dam_break(tmp_path, spacing=A / 20, end=0.2, fps=20):
-    """The shipped 2D dam break at ``spacing``, with front and mass probes, VTK frames at ``fps``."""
+    """The shipped 2D dam break at ``spacing``, with front, mass, force, height and pressure probes, VTK frames
+    at ``fps``."""
     data = yaml.safe_load((SCENES / "dam_break_2d.yaml").read_text())
     data["particle_spacing"] = spacing
     data["time"]["end"] = end
     data["output"] = {"fps": fps, "formats": ["vtk"], "probe_fps": 200}
-    data["probes"] = [{"type": "front", "axis": "x"}, {"type": "mass"}, {"type": "force", "body": "boundary_0"}]
+    data["probes"] = [
+        {"type": "front", "axis": "x"},
+        {"type": "mass"},
+        {"type": "force", "body": "boundary_0"},
+        {"type": "height", "position": [0.03, 0.0], "name": "height"},
+        {"type": "pressure", "point": [0.0, 0.01], "normal": [1.0, 0.0], "diameter": 0.01, "name": "wall"},
+    ]
     return _scene_file(tmp_path, "scene", data)
 
 
@@ -130,8 +137,9 @@ def test_more_ranks_than_cell_slabs_is_refused():
 def test_one_two_and_three_ranks_give_the_same_dam_break(tmp_path, spacing):
     """Reference: the one-rank run. Every rank bins on the one-rank grid's own cells and sums each particle's
     neighbours in the same (cell, id) order, so 2 and 3 ranks give the one-rank run bit for bit: every probe
-    sample (front, mass: no particle lost or doubled) and every particle of the last frame, after 0.06 s at
-    a/10 (frames every 0.02 s) and 0.2 s at a/20."""
+    sample (front, mass: no particle lost or doubled; the height and wall-pressure gauges, whose fixed-point
+    sums over the gathered fluid on rank 0 are those over one rank's own state) and every particle of the last
+    frame, after 0.06 s at a/10 (frames every 0.02 s) and 0.2 s at a/20."""
     coarse = spacing > A / 15
     scene = _dam_break(tmp_path, spacing, 0.06 if coarse else 0.2, fps=50 if coarse else 20)
     runs = _runs(tmp_path, scene, (1, 2, 3))
@@ -143,6 +151,7 @@ def test_one_two_and_three_ranks_give_the_same_dam_break(tmp_path, spacing):
         assert len(p) == len(one) and np.array_equal(p["time"], one["time"])
         assert np.array_equal(p["front_x"], one["front_x"])  # the issue's bound: within 1e-4 a
         assert np.array_equal(p["mass"], one["mass"])
+        assert np.array_equal(p["height"], one["height"]) and np.array_equal(p["wall"], one["wall"])
         for c in ("Fx", "Fy", "Mz"):  # the fluid's force on the tank, from the ranks' own wall particles
             assert np.array_equal(p[f"boundary_0_{c}"], one[f"boundary_0_{c}"]), c
         info = json.loads((runs[ranks] / "run.json").read_text())
