@@ -1,6 +1,8 @@
 """Probes: quantities measured from the particles during a run and streamed to ``probes.csv``.
 
-Each probe is one column (time first):
+Every probe is evaluated on the device where the particles are (``kernels.probes``; force probes through the
+scheme's wall forces): a sample copies a few sums to the host, never the particles. Each probe is one column (time
+first):
     front           largest fluid coordinate along an axis [m]
     pressure        pressure at a point, Shepard-interpolated from fluid particles:
                     p(x) = sum_j V_j p_j W(x - x_j) / sum_j V_j W(x - x_j), V_j = m / rho_j [Pa]
