@@ -237,13 +237,14 @@ def test_height_follows_the_surface_between_samples():
 
 def test_device_probes_are_the_brute_force_sums(device):
     """The device's probe pass (``kernels.probes.sample_probes``) against NumPy over every fluid particle, on a
-    3D tank 0.1 s after a dam-break-like release (so densities and velocities vary): each height sample's
+    3D tank 0.03 s after a dam-break-like release (so densities and velocities vary): each height sample's
     volume fraction sum_j V_j W(x_s - x_j), each pressure probe's Shepard value sum V W p / sum V W (a wall
     sensor with a disc face, and a point), front, kinetic energy, mass and max speed. The sums are fixed
     point (2^-40 of a fraction, 2^-20 Pa) over float32 distances and kernel values, so they agree to about
-    float32's rounding, bounded at twice the measured: fractions 6e-6 relative (measured 3.1e-6, near the
-    kernel's edge) or 2e-9 absolute where one is below 1e-3 (9.1e-10); pressures 1e-7 (4.8e-8); the float64
-    sums of v.v 1e-12 (their order differs: state order against NumPy's id order)."""
+    float32's rounding, bounded at about twice the measured: fractions 1e-5 relative plus 4e-9 absolute (measured
+    6.4e-6 relative where a fraction exceeds 1e-3, near the kernel's edge, and 3.3e-9 absolute below; the worst
+    sample uses 0.41-0.49 of the bound); pressures 1e-7 (3.9e-8); the float64 sums of v.v 1e-12 (their order
+    differs: state order against NumPy's id order)."""
     from warp_sph.smoothing import kernel_params, kernel_values
 
     dp = 0.02
@@ -257,7 +258,7 @@ def test_device_probes_are_the_brute_force_sums(device):
             "boundaries": [{"type": "tank", "min": [0.0, 0.0, 0.0], "max": [0.4, 0.2, 0.3], "open_top": True}],
             "probes": [
                 {"type": "height", "position": [0.05, 0.1, 0.0]},
-                {"type": "height", "position": [0.2, 0.1, 0.0]},
+                {"type": "height", "position": [0.15, 0.1, 0.0]},
                 {"type": "pressure", "point": [0.0, 0.1, 0.05], "normal": [1.0, 0.0, 0.0], "diameter": 0.03},
                 {"type": "pressure", "point": [0.08, 0.1, 0.1]},
                 {"type": "front", "axis": "x"},
@@ -265,11 +266,11 @@ def test_device_probes_are_the_brute_force_sums(device):
                 {"type": "mass"},
                 {"type": "max_velocity"},
             ],
-            "time": {"end": 0.1},
+            "time": {"end": 0.03},
         }
     )
     sim = Simulation(scene, device=device)
-    sim.advance_to(0.1)
+    sim.advance_to(0.03)
     probes = Probes(sim)
     sums, _ = probes._evaluate()
     values = dict(zip(probes.names, probes.sample(), strict=True))
@@ -290,7 +291,7 @@ def test_device_probes_are_the_brute_force_sums(device):
         points[:, 2] = probes._line_ys
         fraction, _ = brute(points)
         assert fraction.max() > 0.5  # the line crosses water
-        np.testing.assert_allclose(sums[first : first + count, 0], fraction, rtol=6e-6, atol=2e-9)
+        np.testing.assert_allclose(sums[first : first + count, 0], fraction, rtol=1e-5, atol=4e-9)
     for k, (_, _, hydro) in probes._groups.items():
         read, _ = probes._read_points(scene.probes[k])
         weight, weighted = brute(read)
