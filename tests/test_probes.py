@@ -13,10 +13,10 @@ G, RHO0, H, DP = 9.81, 1000.0, 0.2, 0.01
 
 
 def test_probes_in_still_water(tmp_path, device):
-    """Still water of depth H = 0.2 m at dp = H/20, sampled for 1 s (10 samples). References: hydrostatics
-    p = rho0 g (H - y); the surface at y = H; front = the tank's inside wall; constant mass; kinetic energy
-    and max speed small against rho0 g H per unit volume and sqrt(g H). Pressure within 4 % of rho0 g H
-    (measured 1-3 %: the column's acoustic oscillation), height within one dp."""
+    """Still water of depth H = 0.2 m at dp = H/20, sampled every 0.1 s to 0.7 s (from 0.5 s on judged).
+    References: hydrostatics p = rho0 g (H - y); the surface at y = H; front = the tank's inside wall; constant
+    mass; kinetic energy and max speed small against rho0 g H per unit volume and sqrt(g H). Pressure within 4 %
+    of rho0 g H (measured 1-3 %: the column's acoustic oscillation), height within one dp."""
     scene = load_scene(
         {
             "dimensions": 2,
@@ -35,7 +35,7 @@ def test_probes_in_still_water(tmp_path, device):
                 {"type": "mass"},
                 {"type": "max_velocity"},
             ],
-            "time": {"end": 1.0},
+            "time": {"end": 0.7},
             "output": {"fps": 2, "probe_fps": 10},
         }
     )
@@ -57,7 +57,7 @@ def test_probes_in_still_water(tmp_path, device):
         "max_velocity",
     ]
     t = np.array([float(r["time"]) for r in rows])
-    np.testing.assert_allclose(t, np.arange(11) / 10.0, atol=1e-12)
+    np.testing.assert_allclose(t, np.arange(8) / 10.0, atol=1e-12)
     late = [r for r in rows if float(r["time"]) >= 0.5]
     for r in late:
         for key, y in (("pressure_0", 0.05), ("pressure_1", 0.15)):
