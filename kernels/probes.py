@@ -9,7 +9,7 @@ and the host reads back only the sums:
     pressure points sum_j V_j W(x_s - x_j) and sum_j V_j p_j W(x_s - x_j) at each read point of a pressure probe
                     (Shepard's interpolation, finished on the host)
     fluid totals    the number of fluid particles, the largest coordinate along each axis, the largest v.v, and
-                    each particle's v.v (float64) for the kinetic energy's sum
+                    (with a kinetic-energy probe) each particle's v.v (float64) for the kinetic energy's sum
 
 The point sums are int64 fixed-point sums (like DFSPH's density sum), so they are the same in any order: on a
 GPU, on the CPU, and over the gathered particles of a decomposed run, bit for bit. A particle tests each line's
@@ -47,6 +47,7 @@ class ProbeTables:
         group_count: (n_groups,) int: its number of read points.
         points: (n_points,) vec3: the pressure probes' read points [m]; point k's sums are row ``point_row + k``.
         point_row: The first row of the pressure points in the sums (after every height sample).
+        energy: 1 where a kinetic-energy probe needs each particle's v.v in ``ProbeSums.v2``, 0 to skip it.
     """
 
     kernel: KernelParams
@@ -63,6 +64,7 @@ class ProbeTables:
     group_count: wp.array[int]
     points: wp.array[wp.vec3]
     point_row: int
+    energy: int
 
 
 @wp.struct
@@ -74,7 +76,8 @@ class ProbeSums:
         front: (3,) float: the largest fluid coordinate along x, y, z [m] (-inf where none).
         speed2: (1,) float64: the largest fluid v.v [m^2/s^2].
         count: (1,) int: fluid particles taking part.
-        v2: (n,) float64: each particle's v.v [m^2/s^2] (0 for boundary particles), for the kinetic energy.
+        v2: (n,) float64: each particle's v.v [m^2/s^2] (0 for boundary particles), for the kinetic energy;
+            written only with ``ProbeTables.energy`` (else it may hold one element).
     """
 
     sums: wp.array2d[wp.int64]
@@ -107,13 +110,15 @@ def sample_probes(
     """Adds particle i (state order; fluid only) to the sample points it reaches and to the fluid totals."""
     i = wp.tid()
     if ids[i] >= tables.n_fluid:
-        out.v2[i] = wp.float64(0.0)
+        if tables.energy != 0:
+            out.v2[i] = wp.float64(0.0)
         return
     xi = x[i]
     vi = v[i]
     v2 = wp.float64(vi[0]) * wp.float64(vi[0]) + wp.float64(vi[1]) * wp.float64(vi[1])
     v2 = v2 + wp.float64(vi[2]) * wp.float64(vi[2])
-    out.v2[i] = v2
+    if tables.energy != 0:
+        out.v2[i] = v2
     wp.atomic_max(out.speed2, 0, v2)
     wp.atomic_add(out.count, 0, 1)
     for a in range(3):

@@ -86,6 +86,7 @@ class Probes:
         self._wants_forces = any(p.type == "force_component" for p in self.specs)
         self._wants_particles = any(p.type != "force_component" for p in self.specs)
         self._wants_pressure = any(p.type == "pressure" for p in self.specs)
+        self._wants_energy = any(p.type == "kinetic_energy" for p in self.specs)
         if self._wants_particles:
             self._build_tables()
 
@@ -147,6 +148,7 @@ class Probes:
         t.group_count = ints(sizes)
         t.points = vec3s(points)
         t.point_row = int(point_row)
+        t.energy = int(self._wants_energy)
         self._tables = t
         s = kp.ProbeSums()
         s.sums = wp.zeros((max(point_row + len(points), 1), 2), dtype=wp.int64, device=dev)
@@ -205,7 +207,7 @@ class Probes:
             return None
         state, n = got
         s = self._sums
-        if s.v2.shape[0] < n:
+        if self._wants_energy and s.v2.shape[0] < n:
             s.v2 = wp.zeros(n, dtype=wp.float64, device=self.sim.device)
         s.sums.zero_()
         s.front.fill_(-math.inf)
@@ -228,7 +230,7 @@ class Probes:
             "count": int(s.count.numpy()[0]),
             "front": s.front.numpy().astype(np.float64),
             "speed2": float(s.speed2.numpy()[0]),
-            "v2": float(wp.utils.array_sum(s.v2, value_count=n)) if n else 0.0,
+            "v2": float(wp.utils.array_sum(s.v2, value_count=n)) if n and self._wants_energy else 0.0,
         }
         return sums, totals
 
