@@ -92,25 +92,25 @@ def _run_validate(case, resolution, device, tmp_path):
 
 
 def test_still_tank_ci(device, tmp_path):
-    """``validate hydrostatic_2d --scheme dfsph`` at H/20 (dp = 0.02 m, h = 2 dp; 433 steps to 2 s, 11 density
-    iterations per step with Chebyshev's sweeps, 25 with the relaxed Jacobi sweep alone). p = rho0 g (H - y) at
-    y = H/4, H/2, 3H/4 (mean of 101 samples over 1.5-2 s, relative to rho0 g H): measured 1.9 %, 1.4 %, 1.2 % (the
-    issue's target is 2 %). A step's pressure alternates from step to step (the deepest probe's standard deviation
-    is 13 % of rho0 g H); with 11 samples, as before, the mean read 0.2-4.8 % as the solve changed; bound 4 %. Max
-    speed at 2 s: measured 0.041 sqrt(g H), bound 0.08. Kinetic energy per unit volume at 2 s: measured 1.2e-4
-    rho0 g H, bound 3e-4 (WCSPH's 1e-5 target is missed: particle noise that no solver setting changed and that
-    only dissipation removes, docs/validation.md). No particle in a wall; every step's solve converged."""
+    """``validate hydrostatic_2d --scheme dfsph`` at H/20 (dp = 0.02 m, h = 2 dp, XSPH 0.01, the case's damping
+    under DFSPH: ``validate.SCHEME_KEYS``; 471 steps to 2 s, 10 density iterations per step with Chebyshev's
+    sweeps, 25 with the relaxed Jacobi sweep alone). p = rho0 g (H - y) at y = H/4, H/2, 3H/4 (mean of 101
+    samples over 1.5-2 s, relative to rho0 g H): measured at most 1.3 % (0.5-1.3 % at density tolerances 4.9e-4
+    to 5.1e-4; the issue's target is 2 %), bound 2.5 %. Max speed at 2 s: measured 0.013-0.022 sqrt(g H), bound
+    0.045. Kinetic energy per unit volume at 2 s: measured 1.2-1.6e-5 rho0 g H (the 1e-5 target holds at the
+    case's H/40: 7e-6), bound 3.5e-5; undamped it reads 1.2e-4, the noise each step's solve leaves
+    (docs/validation.md). No particle in a wall; every step's solve converged."""
     sim, _rows, metrics, _plots = _run_validate("hydrostatic_2d", 20, device, tmp_path)
-    print([(m[0], round(m[1], 5)) for m in metrics], sim.scheme.stats())
+    print([(m[0], round(m[1], 6)) for m in metrics], sim.scheme.stats())
     value = {name: v for name, v, _target in metrics}
     probes = [v for name, v in value.items() if name.startswith("pressure at y")]
-    assert len(probes) == 3 and max(probes) < 0.04
-    assert value["max speed at 2 s / sqrt(g H)"] < 0.08
-    assert value["kinetic energy per unit volume at 2 s / (rho0 g H)"] < 3.0e-4
+    assert len(probes) == 3 and max(probes) < 0.025
+    assert value["max speed at 2 s / sqrt(g H)"] < 0.045
+    assert value["kinetic energy per unit volume at 2 s / (rho0 g H)"] < 3.5e-5
     assert value["fluid particles inside a wall at 2 s (faces x = 0, x = W, y = 0)"] == 0
     stats = sim.scheme.stats()
     assert stats["density_error"] <= sim.scene.solver.density_tolerance
-    assert stats["mean_iterations"] < 18  # measured 11; Jacobi's sweeps alone 25, the unrelaxed sweep the cap (100)
+    assert stats["mean_iterations"] < 18  # measured 10; Jacobi's sweeps alone 25, the unrelaxed sweep the cap (100)
 
 
 def _fronts(scheme, resolution, times, device):
@@ -227,23 +227,21 @@ def test_enclosed_flow_keeps_pressure_below_the_mean(device):
     """Every axis periodic: the solvers take pressure relative to the mean (no projection to k >= 0, the error
     from the mean density), so the low pressure at a Taylor-Green vortex's centres holds it together. Re = 100,
     L/20, h = 2 dp, shifting 1: the kinetic energy against KE(0) exp(-16 pi^2 t / Re) at t = 0.1 s, measured
-    +5.1 % (+4.5 to +6.3 % at density tolerances 4.9e-4 to 5.1e-4; the relaxed Jacobi sweep alone +1.2 %: in these
-    solves of 2-4 sweeps Chebyshev's second step over-corrects at this coarse spacing, while at L/50 it brings the
-    energy's decay rate from 2 % to 0.5 % off), bound 10 % (projected as in a free-surface flow, the vortex
-    breaks up: -61 %)."""
+    +1.2 to +1.3 % at density tolerances 4.9e-4 to 5.1e-4 (+4.5 to +6.3 % with the shorter steps of SHIFT_STRAIN
+    0.015), bound 3 % (projected as in a free-surface flow, the vortex breaks up: -61 %)."""
     sim = Simulation(_taylor_green(20), device=device)
     assert sim.scheme.enclosed
     ke0 = float(np.sum(sim.fluid()["velocity"] ** 2))
     sim.advance_to(0.1)
     ke = float(np.sum(sim.fluid()["velocity"] ** 2))
     expected = ke0 * math.exp(-16.0 * math.pi**2 * sim.time / 100.0)
-    assert abs(ke / expected - 1.0) < 0.10, ke / expected
+    assert abs(ke / expected - 1.0) < 0.03, ke / expected
 
 
 def test_shifting_bounds_the_strain_per_step(device):
     """With particle shifting, dt <= SHIFT_STRAIN / max |S| (S = (grad v + grad v^T) / 2), measured before the
     first step: Taylor-Green's largest strain rate is sqrt(2) U k (U = 1 m/s, k = 2 pi / L), so the first dt is
-    SHIFT_STRAIN / (sqrt(2) 2 pi) = 1.69 ms, not the velocity CFL's 4 ms. At L/50 the SPH gradient reads the
+    SHIFT_STRAIN / (sqrt(2) 2 pi) = 2.25 ms, not the velocity CFL's 4 ms. At L/50 the SPH gradient reads the
     strain 2.5 % low (dt +2.5 %); bound 5 %."""
     sim = Simulation(_taylor_green(50), device=device)
     expected = SHIFT_STRAIN / (math.sqrt(2.0) * 2.0 * math.pi)

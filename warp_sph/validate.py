@@ -44,6 +44,13 @@ G = 9.81
 # The time-stepping scheme the cases run (``validate --scheme``); None: each scene's own.
 SCHEME = None
 
+# Solver keys a case sets when ``--scheme`` runs its scene under another scheme: the same physics in that scheme's
+# terms. The still tank's WCSPH scene is damped by the artificial viscosity it leaves at its default (alpha =
+# 0.01). DFSPH has none, and undamped, the noise each step's solve leaves keeps the tank's kinetic energy at 4e-5
+# rho0 g H at H/40 (target 1e-5); XSPH 0.01 is its damping there (7e-6, the probes within 1.9 %;
+# docs/validation.md, DFSPH).
+SCHEME_KEYS = {("hydrostatic_2d", "dfsph"): {"xsph": 0.01}}
+
 
 def _scene(name):
     from warp_sph.references import scene_file
@@ -54,6 +61,8 @@ def _scene(name):
         # Every solver key is filled in (defaults), so the scene runs under another scheme with that scheme's
         # defaults; the keys of its own scheme are then not read.
         scene.solver.scheme = SCHEME
+        for key, value in SCHEME_KEYS.get((name, SCHEME), {}).items():
+            setattr(scene.solver, key, value)
     return scene
 
 
@@ -455,6 +464,9 @@ def _run_case(case, res, device, out):
         w.writerow(["quantity", "x", "reference", "warp_sph"])
         w.writerows(rows)
     title = f"{case}, resolution {res}, {sim.n_fluid} fluid particles, {sim.device}"
+    keys = SCHEME_KEYS.get((case, SCHEME), {})
+    if keys:
+        title += ", " + ", ".join(f"solver.{k} = {v:g}" for k, v in keys.items())
     plotted = _plot(plots, out / f"{case}_{res}.png", title) if plots else False
     if plots and not plotted:
         print("no plot: matplotlib is not installed (pip install -e '.[plot]')")

@@ -98,7 +98,11 @@ LIST_SLACK = 1.5
 # must stay below what one pass undoes. Taylor-Green at L/50 (|S| = sqrt(2) U k at the start): at the velocity
 # CFL alone (0.036 per step) the lattice rearranges at 0.15-0.2 s and loses 14 % of the kinetic energy; with dt
 # held at 2 ms (0.018) the energy's decay rate is 1.4 % off, at 1.5 ms (0.013) 0.0 %, at 1 ms (0.009) 2.6 %.
-SHIFT_STRAIN = 0.015
+# Fewer, longer steps also leave less particle noise (each step's solve makes some), which is what max |u|, one
+# particle's speed, reads: over nine density and divergence tolerances at L/50 its decay rate was 0.3-4.2 % off
+# (median 2.4 %) at 0.02 against 4.0-8.4 % at 0.015, the energy's 0.05-0.2 % against 0.5-0.7 %; at 0.025 the
+# lattice gives way again (energy 5 % off). Measured 2026-12-25 (docs/validation.md).
+SHIFT_STRAIN = 0.02
 
 
 def _lattice_radii(model, kernel) -> np.ndarray:
