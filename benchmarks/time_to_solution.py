@@ -2,7 +2,8 @@
 
     python benchmarks/time_to_solution.py [--cases dam_break_2d dam_break_3d] [--device cpu] [--T 2.0]
                                           [--resolution-2d 40] [--dp-3d 0.04] [--both-loops]
-                                          [--splishsplash-kernel] [--host-loop] [--json FILE]
+                                          [--splishsplash-kernel] [--splishsplash] [--schemes wcsph dfsph]
+                                          [--host-loop] [--json FILE]
 
 Each case runs the shipped scene twice, once per scheme (DFSPH with its defaults; the scene's solver keys are those
 of WCSPH and are not read by DFSPH), to T = t sqrt(2 g / a) (a: the column's width), and prints wall-s per
@@ -12,8 +13,12 @@ iterations per step and mean density error, and the surge front at T against its
 run's front. Targets (the DFSPH issue): DFSPH at least 5x less wall time per simulated second than WCSPH at the
 same front accuracy, and on the CPU within 1.5x of SPlisHSPlasH's DFSPH at 1.3 ms of wall time per simulated second
 per fluid particle (one thread, its own dam break of 59.3 k fluid particles, on this project's 2-core machine
-kind), printed beside it as the baseline. ``--splishsplash-kernel`` adds a DFSPH run with SPlisHSPlasH's own kernel
-(cubic spline, support 2 dp), so that comparison is also made at its neighbour count. On a GPU both schemes step
+kind), printed beside it. ``--splishsplash`` measures that baseline in the same run instead: SPlisHSPlasH's own dam
+break (``benchmarks/splishsplash.py``, ``pip install pysplishsplash``) at the 3D case's spacing (particle radius
+dp / 2) to the 3D case's end time, one thread. A figure per fluid particle and simulated second grows as dp
+shrinks (dt follows dp), so only the same spacing compares. ``--splishsplash-kernel`` adds a DFSPH run with
+SPlisHSPlasH's own kernel (cubic spline, support 2 dp), so that comparison is also made at its neighbour count.
+``--schemes dfsph`` leaves WCSPH out (a spacing where WCSPH would take too long on the CPU). On a GPU both schemes step
 on the device clock, one CUDA graph per advance (``warp_sph.clock``); ``--host-loop`` adds a DFSPH run stepped
 from the host (its solves' flags read in batches, a launch per pass) as that graph's baseline.
 """
@@ -119,6 +124,12 @@ def main(argv=None):
         help="also run DFSPH with SPlisHSPlasH's kernel (cubic spline, support 2 dp) for the comparison with it",
     )
     p.add_argument(
+        "--splishsplash",
+        action="store_true",
+        help="measure SPlisHSPlasH's DFSPH dam break (pysplishsplash) at the 3D spacing in this run, one thread",
+    )
+    p.add_argument("--schemes", nargs="+", default=["wcsph", "dfsph"], choices=["wcsph", "dfsph"])
+    p.add_argument(
         "--host-loop",
         action="store_true",
         help="also run DFSPH stepped from the host (on a GPU: the baseline of its captured step)",
@@ -135,9 +146,25 @@ def main(argv=None):
     device = args.device or ("cuda:0" if wp.is_cuda_available() else "cpu")
     print(f"device {device} ({wp.get_device(device).name}), T = {args.T}")
     rows = []
+    baseline = {"ms_per_sim_s_per_fluid_particle": SPLISHSPLASH_MS_PER_SIM_S_PER_PARTICLE, "stored": True}
+    if args.splishsplash and device == "cpu":
+        import splishsplash
+
+        t_end = args.T / math.sqrt(2 * G / 1.228)  # the 3D case's end time (a = 1.228 m)
+        baseline = splishsplash.run(args.dp_3d / 2.0, t_end)
+        rows.append(baseline)
+        print(
+            f"baseline {baseline['scheme']}: its DamBreakModel at particle radius {args.dp_3d / 2:g} m "
+            f"({baseline['fluid']} fluid particles) to {baseline['simulated_s']:.3f} s: {baseline['wall_s']:.1f} s of "
+            f"steps, {baseline['wall_per_sim_s']:.1f} wall-s per sim-s, mean dt {baseline['mean_dt_s']:.2e} s, "
+            f"{baseline['iterations']:.1f} / {baseline['divergence_iterations']:.1f} iterations, "
+            f"{baseline['ms_per_sim_s_per_fluid_particle']:.2f} ms per sim-s per fluid particle"
+        )
     for case in args.cases:
-        pair = {"wcsph": run(case, "wcsph", device, args.T, args.resolution_2d, args.dp_3d)}
-        for lists in (True, False) if args.both_loops else (None,):
+        pair = {}
+        if "wcsph" in args.schemes:
+            pair["wcsph"] = run(case, "wcsph", device, args.T, args.resolution_2d, args.dp_3d)
+        for lists in ((True, False) if args.both_loops else (None,)) if "dfsph" in args.schemes else ():
             r = run(case, "dfsph", device, args.T, args.resolution_2d, args.dp_3d, lists)
             pair[r["scheme"]] = r
         if args.host_loop:
@@ -150,15 +177,18 @@ def main(argv=None):
         if case == "dam_break_2d":
             ko = load_csv("koshizuka_oka_1996_mps_front.csv")
             ref, ref_name = float(np.interp(args.T, ko[:, 0], ko[:, 1])), "Koshizuka & Oka"
-        else:
+        elif "wcsph" in pair:
             ref, ref_name = pair["wcsph"]["front_over_a"], "WCSPH"
+        else:
+            ref, ref_name = math.nan, "WCSPH (not run)"
         for r in pair.values():
             r["front_reference"], r["front_reference_name"] = ref, ref_name
             r["front_error"] = r["front_over_a"] / ref - 1.0
             rows.append(r)
-        for k in dfsph:
+        for k in dfsph if "wcsph" in pair else ():
             pair[k]["speedup_over_wcsph"] = pair["wcsph"]["wall_per_sim_s"] / pair[k]["wall_per_sim_s"]
-        print(f"\n{case}: {pair['wcsph']['fluid']} fluid + {pair['wcsph']['boundary']} boundary particles")
+        first = next(iter(pair.values()))
+        print(f"\n{case}: {first['fluid']} fluid + {first['boundary']} boundary particles")
         print(
             "| scheme | graph | steps | mean dt [s] | wall [s] | wall-s per sim-s | ms per sim-s per fluid particle "
             f"| iterations (density / divergence) | mean density error | front Z at T | vs {ref_name} |"
@@ -175,12 +205,19 @@ def main(argv=None):
             )
         for k in dfsph:
             r = pair[k]
-            print(f"{k}: {r['speedup_over_wcsph']:.2f}x less wall time per simulated second than WCSPH (target 5x)")
-            if device == "cpu":
-                ms = r["ms_per_sim_s_per_fluid_particle"]
+            if "speedup_over_wcsph" in r:
+                print(f"{k}: {r['speedup_over_wcsph']:.2f}x less wall time per simulated second than WCSPH (target 5x)")
+            if device == "cpu" and (case == "dam_break_3d" or baseline.get("stored")):
+                ms, base = r["ms_per_sim_s_per_fluid_particle"], baseline["ms_per_sim_s_per_fluid_particle"]
+                where = (
+                    "the issue's figure, its own dam break of 59.3 k particles, not this run"
+                    if baseline.get("stored")
+                    else f"measured above, {baseline['fluid']} fluid particles at this spacing"
+                )
+                r["over_splishsplash"] = ms / base
                 print(
-                    f"{k}: {ms:.2f} ms per simulated second per fluid particle; SPlisHSPlasH (one thread, its own "
-                    f"dam break): {SPLISHSPLASH_MS_PER_SIM_S_PER_PARTICLE} ms (target: within 1.5x, {ms / 1.3:.2f}x)"
+                    f"{k}: {ms:.2f} ms per simulated second per fluid particle; SPlisHSPlasH (one thread; {where}): "
+                    f"{base:.2f} ms (target: within 1.5x; {ms / base:.2f}x)"
                 )
     if args.json:
         pathlib.Path(args.json).write_text(json.dumps(rows, indent=1))
