@@ -150,6 +150,8 @@ def main(argv=None):
     if args.splishsplash and device == "cpu":
         import splishsplash
 
+        if not splishsplash.available():
+            sys.exit("--splishsplash needs SPlisHSPlasH's Python wheel: pip install -e '.[bench]'")
         t_end = args.T / math.sqrt(2 * G / 1.228)  # the 3D case's end time (a = 1.228 m)
         baseline = splishsplash.run(args.dp_3d / 2.0, t_end)
         rows.append(baseline)
