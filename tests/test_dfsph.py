@@ -113,6 +113,37 @@ def test_still_tank_ci(device, tmp_path):
     assert stats["mean_iterations"] < 18  # measured 10; Jacobi's sweeps alone 25, the unrelaxed sweep the cap (100)
 
 
+@pytest.mark.slow
+def test_still_tank_at_the_case_resolution(device, tmp_path):
+    """The DFSPH issue's still tank: ``validate hydrostatic_2d --scheme dfsph`` at H/40 (the case's resolution,
+    h = 2 dp, XSPH 0.01, ``validate.SCHEME_KEYS``). p = rho0 g (H - y) at y = H/4, H/2, 3H/4 (mean of 101 samples
+    over 1.5-2 s): measured 1.92, 0.97, 0.25 % of rho0 g H (the deepest 1.70-1.92 % at density tolerances 4.9e-4
+    to 5.1e-4); kinetic energy per unit volume at 2 s 7.0e-6 rho0 g H (6.1-7.0e-6); bounds the issue's targets,
+    2 % and 1e-5 (WCSPH's). No particle in a wall, the mean density error below the tolerance."""
+    sim, _rows, metrics, _plots = _run_validate("hydrostatic_2d", 40, device, tmp_path)
+    value = {name: v for name, v, _target in metrics}
+    print(value)
+    probes = [v for name, v in value.items() if name.startswith("pressure at y")]
+    assert len(probes) == 3 and max(probes) < 0.02
+    assert value["kinetic energy per unit volume at 2 s / (rho0 g H)"] < 1.0e-5
+    assert value["fluid particles inside a wall at 2 s (faces x = 0, x = W, y = 0)"] == 0
+    assert sim.scheme.stats()["mean_density_error"] <= sim.scene.solver.density_tolerance
+
+
+@pytest.mark.slow
+def test_taylor_green_decay_rate_at_l50(device, tmp_path):
+    """The DFSPH issue's Taylor-Green: ``validate taylor_green_2d --scheme dfsph`` (Re = 100, L/50, h = 2 dp,
+    shifting 1). Decay rate of max|u| over t <= 1 s against -8 pi^2 / Re: measured 2.99 % off, bound the issue's
+    3 %; a single particle's speed, so a single draw: 0.3-4.2 % over nine density and divergence tolerances
+    around the defaults (median 2.4 %; 4.0-8.4 % with SHIFT_STRAIN 0.015). The kinetic energy's rate: measured
+    0.06 % (0.05-0.2 %), bound 0.4 %."""
+    _sim, _rows, metrics, _plots = _run_validate("taylor_green_2d", 50, device, tmp_path)
+    value = {name.split(":")[0]: v for name, v, _target in metrics}
+    print(value)
+    assert value["decay rate of max|u| over t <= 1 s"] < 0.03
+    assert value["decay rate of kinetic energy (2b)"] < 0.004
+
+
 def _fronts(scheme, resolution, times, device):
     data = yaml.safe_load(scene_file("dam_break_2d").read_text())
     if scheme == "dfsph":
