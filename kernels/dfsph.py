@@ -67,6 +67,10 @@ DIVERGENCE_SOLVER = wp.constant(1)
 # The fixed point of the enclosed flow's density sum (DfsphInputs.rho_sum): 2^-20 kg/m^3, below float32's
 # resolution of a density near 1000 kg/m^3 (2^-14), and room for 8e9 particles at 1000 kg/m^3 in an int64.
 RHO_SUM_SCALE = wp.constant(1048576.0)
+# The error pass's sum is spread over ERROR_SLOTS int64 words (particle i adds to word i mod ERROR_SLOTS) and
+# ``converge`` adds them up: on a GPU a million atomics on one word queue behind each other, on 16 they do not. An
+# integer sum is exact, so the total, and every sweep count, is the same as on one word.
+ERROR_SLOTS = wp.constant(16)
 
 
 @wp.struct
@@ -146,7 +150,7 @@ class DfsphOutputs:
         vel: (n,) corrected velocity [m/s] (velocity pass, in place; forces pass, into a second array).
         kappa: (n,) stiffness from the current error (error pass).
         kappa_sum: (n,) stiffness applied so far this step, per solver (velocity pass).
-        error_sum: (1,) int64: sum over owned fluid particles of the complementarity residual in units of
+        error_sum: (ERROR_SLOTS,) int64: sum over owned fluid particles of the complementarity residual in units of
             1 / RHO_SUM_SCALE kg/m^3 (error pass; integers for the reason ``rho_sum`` is: the same in any order, so
             that the convergence test, and so the number of sweeps, is the same on every run;
             zeroed by ``converge``).
@@ -549,14 +553,16 @@ def converge(
     particles, relative to rho0, is at most ``tolerance`` after at least ``min_iterations`` corrections, or after
     ``max_iterations``; otherwise counts the correction that follows. Zeroes ``error_sum`` for the next pass.
     ``go_out`` is the loop condition of a captured solve (``wp.capture_while``): 0 once done."""
+    total = wp.int64(0)
+    for k in range(wp.static(ERROR_SLOTS)):
+        total += error_sum[k]
+        error_sum[k] = wp.int64(0)
     if done[solver] != 0:
-        error_sum[0] = wp.int64(0)
         go_out[0] = 0
         return
     it = iterations[solver]  # corrections applied so far
-    mean = float(wp.float64(error_sum[0]) / wp.float64(RHO_SUM_SCALE)) / (wp.max(n_fluid, 1.0) * rho0)
+    mean = float(wp.float64(total) / wp.float64(RHO_SUM_SCALE)) / (wp.max(n_fluid, 1.0) * rho0)
     error[solver] = mean
-    error_sum[0] = wp.int64(0)
     if (it >= min_iterations and mean <= tolerance) or it >= max_iterations:
         done[solver] = 1
         go_out[0] = 0

@@ -11,7 +11,7 @@ launches. They are functions and pass specs only: each pass compiles as its own 
 
 import warp as wp
 from warp_sph.kernels.constants import Records, SphConstants, owns, xyz
-from warp_sph.kernels.dfsph import RHO_SUM_SCALE, DfsphInputs, DfsphOutputs
+from warp_sph.kernels.dfsph import ERROR_SLOTS, RHO_SUM_SCALE, DfsphInputs, DfsphOutputs
 from warp_sph.kernels.neighbours import NeighbourPass
 from warp_sph.kernels.smoothing import kernel_grad
 
@@ -119,7 +119,7 @@ def _error_finish(
             k = wp.max(k, -total)
         outputs.kappa[i] = k
         if q.fluid and owns(consts, q.x):
-            wp.atomic_add(outputs.error_sum, 0, wp.int64(r * RHO_SUM_SCALE))
+            wp.atomic_add(outputs.error_sum, i % ERROR_SLOTS, wp.int64(r * RHO_SUM_SCALE))
 
 
 ERROR = NeighbourPass(

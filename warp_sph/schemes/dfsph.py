@@ -234,7 +234,7 @@ class Dfsph(Scheme):
         self._never = wp.zeros(2, dtype=int, device=dev)
         self.iterations = wp.zeros(2, dtype=int, device=dev)
         self.error = wp.zeros(2, dtype=float, device=dev)
-        self.error_sum = wp.zeros(1, dtype=wp.int64, device=dev)
+        self.error_sum = wp.zeros(int(kd.ERROR_SLOTS), dtype=wp.int64, device=dev)
         self.speed2 = wp.zeros(1, dtype=float, device=dev)
         self._in = kd.DfsphInputs()
         self._in.rho, self._in.alpha, self._in.kappa = self.rho, self.alpha, self.kappa
