@@ -35,6 +35,8 @@ sys.path.insert(0, str(ROOT))
 
 G = 9.81
 SPLISHSPLASH_MS_PER_SIM_S_PER_PARTICLE = 1.3
+# The columns' widths a [m] (T = t sqrt(2 g / a)): Martin & Moyce's in 2D, SPHERIC Test 2's in 3D.
+COLUMN = {"dam_break_2d": 0.05715, "dam_break_3d": 1.228}
 
 
 def _front(sim, case):
@@ -63,7 +65,7 @@ def run(case, scheme, device, big_t, resolution_2d, dp_3d, lists=None, kernel=No
         dfsph.LIST_DEVICES = ("cpu", "cuda") if lists else ()
 
     scene = load_scene(scene_file(case))
-    a = 0.05715 if case == "dam_break_2d" else 1.228
+    a = COLUMN[case]
     scene.particle_spacing = a / resolution_2d if case == "dam_break_2d" else dp_3d
     scene.solver.scheme = scheme
     if kernel is not None:
@@ -147,12 +149,14 @@ def main(argv=None):
     print(f"device {device} ({wp.get_device(device).name}), T = {args.T}")
     rows = []
     baseline = {"ms_per_sim_s_per_fluid_particle": SPLISHSPLASH_MS_PER_SIM_S_PER_PARTICLE, "stored": True}
+    if args.splishsplash and device != "cpu":
+        print("--splishsplash: SPlisHSPlasH's baseline is a CPU one (one thread); not run on", device)
     if args.splishsplash and device == "cpu":
         import splishsplash
 
         if not splishsplash.available():
             sys.exit("--splishsplash needs SPlisHSPlasH's Python wheel: pip install -e '.[bench]'")
-        t_end = args.T / math.sqrt(2 * G / 1.228)  # the 3D case's end time (a = 1.228 m)
+        t_end = args.T / math.sqrt(2 * G / COLUMN["dam_break_3d"])  # the 3D case's end time
         baseline = splishsplash.run(args.dp_3d / 2.0, t_end)
         rows.append(baseline)
         print(
