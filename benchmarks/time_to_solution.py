@@ -207,7 +207,7 @@ def main(argv=None):
                 f"| {s} | {'yes' if r['captured'] else 'no'} | {r['steps']} | {r['mean_dt_s']:.2e} | {r['wall_s']:.1f} "
                 f"| {r['wall_per_sim_s']:.1f} "
                 f"| {r['ms_per_sim_s_per_fluid_particle']:.2f} | {its} | {err} | {r['front_over_a']:.3f} "
-                f"| {100 * r['front_error']:+.1f} % |"
+                + (f"| {100 * r['front_error']:+.1f} % |" if math.isfinite(r["front_error"]) else "| - |")
             )
         for k in dfsph:
             r = pair[k]
