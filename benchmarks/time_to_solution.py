@@ -170,15 +170,13 @@ def main(argv=None):
         pair = {}
         if "wcsph" in args.schemes:
             pair["wcsph"] = run(case, "wcsph", device, args.T, args.resolution_2d, args.dp_3d)
-        for lists in ((True, False) if args.both_loops else (None,)) if "dfsph" in args.schemes else ():
-            r = run(case, "dfsph", device, args.T, args.resolution_2d, args.dp_3d, lists)
-            pair[r["scheme"]] = r
-        if args.host_loop:
-            r = run(case, "dfsph", device, args.T, args.resolution_2d, args.dp_3d, host_loop=True)
-            pair[r["scheme"]] = r
-        if args.splishsplash_kernel:
-            r = run(case, "dfsph", device, args.T, args.resolution_2d, args.dp_3d, kernel=SPLISHSPLASH_KERNEL)
-            pair[r["scheme"]] = r
+        if "dfsph" in args.schemes:
+            variants = [{"lists": lists} for lists in ((True, False) if args.both_loops else (None,))]
+            variants += [{"host_loop": True}] if args.host_loop else []
+            variants += [{"kernel": SPLISHSPLASH_KERNEL}] if args.splishsplash_kernel else []
+            for options in variants:
+                r = run(case, "dfsph", device, args.T, args.resolution_2d, args.dp_3d, **options)
+                pair[r["scheme"]] = r
         dfsph = [k for k in pair if k != "wcsph"]
         if case == "dam_break_2d":
             ko = load_csv("koshizuka_oka_1996_mps_front.csv")

@@ -131,7 +131,7 @@ def test_still_tank_at_the_case_resolution(device, tmp_path):
 
 
 @pytest.mark.slow
-def test_taylor_green_decay_rate_at_l50(device, tmp_path):
+def test_taylor_green_decay_rate_at_l50(device, tmp_path, monkeypatch):
     """The DFSPH issue's Taylor-Green: ``validate taylor_green_2d --scheme dfsph`` (Re = 100, L/50, h = 2 dp,
     shifting 1), the decay rate over t <= 1 s against -8 pi^2 / Re. max|u| is one particle's speed, which carries
     the particles' velocity noise (4-6 % of the mode's amplitude), so one run is one draw: over nine density and
@@ -139,25 +139,13 @@ def test_taylor_green_decay_rate_at_l50(device, tmp_path):
     median of three draws, density tolerances 4.9e-4, 5e-4 and 5.1e-4: measured 2.4, 3.0, 0.3 % (median 2.4 %;
     with SHIFT_STRAIN 0.015 8.4, 4.0, 6.1 %), bound the issue's 3 %. The kinetic energy's rate, measured 0.05-0.16 %,
     bound 0.4 % in each."""
-    validate.SCHEME = "dfsph"
-    original = validate._scene
     rates = []
-    try:
-        for tolerance in (4.9e-4, 5.0e-4, 5.1e-4):
-
-            def scene(name, tolerance=tolerance):
-                s = original(name)
-                s.solver.density_tolerance = tolerance
-                return s
-
-            validate._scene = scene
-            _sim, _rows, metrics, _plots = validate.taylor_green_2d(50, device, tmp_path)
-            value = {name.split(":")[0]: v for name, v, _target in metrics}
-            rates.append(value["decay rate of max|u| over t <= 1 s"])
-            assert value["decay rate of kinetic energy (2b)"] < 0.004, (tolerance, value)
-    finally:
-        validate._scene = original
-        validate.SCHEME = None
+    for tolerance in (4.9e-4, 5.0e-4, 5.1e-4):
+        monkeypatch.setitem(validate.SCHEME_KEYS, ("taylor_green_2d", "dfsph"), {"density_tolerance": tolerance})
+        _sim, _rows, metrics, _plots = _run_validate("taylor_green_2d", 50, device, tmp_path)
+        value = {name.split(":")[0]: v for name, v, _target in metrics}
+        rates.append(value["decay rate of max|u| over t <= 1 s"])
+        assert value["decay rate of kinetic energy (2b)"] < 0.004, (tolerance, value)
     print("max|u| decay rate errors", rates)
     assert float(np.median(rates)) < 0.03, rates
 

@@ -52,6 +52,11 @@ SCHEME = None
 SCHEME_KEYS = {("hydrostatic_2d", "dfsph"): {"xsph": 0.01}}
 
 
+def _scheme_keys(name) -> dict:
+    """The solver keys case ``name`` sets under ``--scheme`` (``SCHEME_KEYS``); none under its own scheme."""
+    return SCHEME_KEYS.get((name, SCHEME), {}) if SCHEME is not None else {}
+
+
 def _scene(name):
     from warp_sph.references import scene_file
     from warp_sph.scene import load_scene
@@ -61,7 +66,7 @@ def _scene(name):
         # Every solver key is filled in (defaults), so the scene runs under another scheme with that scheme's
         # defaults; the keys of its own scheme are then not read.
         scene.solver.scheme = SCHEME
-        for key, value in SCHEME_KEYS.get((name, SCHEME), {}).items():
+        for key, value in _scheme_keys(name).items():
             setattr(scene.solver, key, value)
     return scene
 
@@ -464,7 +469,7 @@ def _run_case(case, res, device, out):
         w.writerow(["quantity", "x", "reference", "warp_sph"])
         w.writerows(rows)
     title = f"{case}, resolution {res}, {sim.n_fluid} fluid particles, {sim.device}"
-    keys = SCHEME_KEYS.get((case, SCHEME), {})
+    keys = _scheme_keys(case)
     if keys:
         title += ", " + ", ".join(f"solver.{k} = {v:g}" for k, v in keys.items())
     plotted = _plot(plots, out / f"{case}_{res}.png", title) if plots else False
