@@ -22,13 +22,14 @@ DIFFUSION_FOURTAKAS = 2
 
 WALL_DYNAMIC = 0
 WALL_ADAMI = 1
+WALL_MDBC = 2
 
 VISCOSITY_ARTIFICIAL = 0
 VISCOSITY_LAMINAR = 1
 
 # Scene names of the compile-time scheme options above.
 DIFFUSION = {"none": DIFFUSION_NONE, "molteni": DIFFUSION_MOLTENI, "fourtakas": DIFFUSION_FOURTAKAS}
-WALL = {"dynamic": WALL_DYNAMIC, "adami": WALL_ADAMI}
+WALL = {"dynamic": WALL_DYNAMIC, "adami": WALL_ADAMI, "mdbc": WALL_MDBC}
 VISCOSITY = {"artificial": VISCOSITY_ARTIFICIAL, "laminar": VISCOSITY_LAMINAR}
 
 

@@ -1,6 +1,7 @@
 """Optional per-step corrections to the WCSPH pass of :mod:`warp_sph.kernels.wcsph`, as neighbour passes.
 
     WALLS   Adami et al. (2012) wall particles, before each rates pass (``boundary_model: adami``)
+    MDBC    modified dynamic boundary (English et al. 2022), before each rates pass (``boundary_model: mdbc``)
     SHIFT   particle shifting after each step (``solver.shifting``)
 
 Each is its own compiled kernel (see :mod:`warp_sph.kernels.neighbours`), so scenes that use neither never
@@ -34,6 +35,10 @@ class WallInputs:
     omega: (bodies,) angular velocity [rad/s].
     alpha: (bodies,) angular acceleration [rad/s^2].
     centre: (bodies,) where the centre of rotation is now [m].
+    rotation: (bodies,) each moving body's rotation since t = 0 (mDBC: its ghost offsets turn with it).
+    ghost: (n_boundary,) offset from each boundary particle (by id - n_fluid) to its ghost node at t = 0 [m]
+        (mDBC; one unused entry otherwise).
+    slip: MDBC_NOSLIP or MDBC_FREESLIP (mDBC): the wall velocity the viscous terms see.
     """
 
     body_acceleration: wp.vec3
@@ -44,6 +49,14 @@ class WallInputs:
     omega: wp.array[wp.vec3]
     alpha: wp.array[wp.vec3]
     centre: wp.array[wp.vec3]
+    rotation: wp.array[wp.mat33]
+    ghost: wp.array[wp.vec3]
+    slip: int
+
+
+MDBC_NOSLIP = wp.constant(0)
+MDBC_FREESLIP = wp.constant(1)
+MDBC_SLIP = {"noslip": 0, "freeslip": 1}
 
 
 @wp.func
@@ -151,6 +164,153 @@ WALLS = NeighbourPass(
     _walls_begin,
     _walls_pair,
     _walls_finish,
+    boundary_sees_fluid_only=True,
+)
+
+
+# --- modified dynamic boundary (mDBC) -------------------------------------------------------------------
+
+# Below this |det A| the ghost node's neighbourhood is too one-sided for the first-order correction, and its
+# density is the Shepard mean (DualSPHysics' threshold).
+MDBC_DET_MIN = wp.constant(1.0e-3)
+
+
+@wp.struct
+class MdbcNode:
+    x: wp.vec3
+    active: bool
+    offset: wp.vec3
+    v_wall: wp.vec3
+    a: wp.mat44
+    m_w: float
+    m_grad: wp.vec3
+    v_w: wp.vec3
+
+
+@wp.func
+def ghost_offset(i: int, consts: SphConstants, inputs: WallInputs):
+    """Boundary record i's offset to its ghost node now [m]: the offset at t = 0, turned with its body."""
+    b = inputs.ids[i] - consts.n_fluid
+    g = inputs.ghost[b]
+    if inputs.moving != 0:
+        k = inputs.body[b]
+        if k >= 0:
+            g = inputs.rotation[k] * g
+    return g
+
+
+@wp.func
+def _mdbc_begin(i: int, consts: SphConstants, rec: Records, inputs: WallInputs):
+    ai = rec.x_rho[i]
+    q = MdbcNode()
+    q.active = ai[3] <= 0.0
+    q.offset = wp.vec3(0.0)
+    if q.active:
+        q.offset = ghost_offset(i, consts, inputs)
+    # The loop gathers the neighbours of the ghost node, not of the particle.
+    q.x = wrap_position(consts, xyz(ai) + q.offset)
+    q.v_wall = xyz(rec.v_p[i])
+    q.a = wp.mat44(0.0)
+    q.m_w = 0.0
+    q.m_grad = wp.vec3(0.0)
+    q.v_w = wp.vec3(0.0)
+    return q
+
+
+@wp.func
+def _mdbc_pair(
+    q: MdbcNode,
+    j: int,
+    aj: wp.vec4,
+    rij: wp.vec3,
+    r2: float,
+    consts: SphConstants,
+    rec: Records,
+    inputs: WallInputs,
+    outputs: WallOutputs,
+):
+    out = q
+    if aj[3] <= 0.0:
+        return out
+    r = wp.sqrt(r2)
+    w = kernel_w(consts.kernel, r)
+    grad = wp.vec3(0.0)
+    if r > 0.0:
+        grad = rij * (kernel_dwdr(consts.kernel, r) / r)
+    vol = consts.mass / aj[3]
+    # Rows: W and grad W; columns: 1 and x_j - x_g = -r_ij (the linear field's terms).
+    out.a += vol * wp.mat44(
+        w, -w * rij[0], -w * rij[1], -w * rij[2],
+        grad[0], -grad[0] * rij[0], -grad[0] * rij[1], -grad[0] * rij[2],
+        grad[1], -grad[1] * rij[0], -grad[1] * rij[1], -grad[1] * rij[2],
+        grad[2], -grad[2] * rij[0], -grad[2] * rij[1], -grad[2] * rij[2],
+    )  # fmt: skip
+    out.m_w += consts.mass * w
+    out.m_grad += consts.mass * grad
+    out.v_w += (vol * w) * xyz(rec.v_p[j])
+    return out
+
+
+@wp.func
+def mdbc_density(consts: SphConstants, q: MdbcNode):
+    """The wall particle's density [kg/m^3] from its ghost node's sums (see ``MDBC``), at least rho0."""
+    a = q.a
+    if consts.dimensions == 2:
+        a[3, 3] = 1.0  # no z: the system is 3 x 3
+    shepard = a[0, 0]
+    rho = consts.rho0
+    det = wp.determinant(a)
+    if wp.abs(det) >= MDBC_DET_MIN:
+        s = wp.inverse(a) * wp.vec4(q.m_w, q.m_grad[0], q.m_grad[1], q.m_grad[2])
+        # rho_b = rho_g + (x_b - x_g) . grad rho_g, x_b - x_g = -offset
+        rho = s[0] - (q.offset[0] * s[1] + q.offset[1] * s[2] + q.offset[2] * s[3])
+    elif shepard > 0.0:
+        rho = q.m_w / shepard
+    return wp.max(rho, consts.rho0)
+
+
+@wp.func
+def _mdbc_finish(i: int, q: MdbcNode, consts: SphConstants, rec: Records, inputs: WallInputs, outputs: WallOutputs):
+    if not q.active:
+        return
+    rho = mdbc_density(consts, q)
+    vw = q.v_wall
+    if q.a[0, 0] > 0.0:
+        v_ghost = q.v_w / q.a[0, 0]
+        if inputs.slip == MDBC_NOSLIP:
+            vw = 2.0 * q.v_wall - v_ghost
+        else:
+            n = wp.vec3(0.0)
+            if wp.length(q.offset) > 0.0:
+                n = wp.normalize(q.offset)
+            vw = v_ghost - (2.0 * wp.dot(v_ghost - q.v_wall, n)) * n
+    a, b = pack_records(consts, xyz(rec.x_rho[i]), q.v_wall, rho, False)
+    rec.x_rho[i] = a
+    rec.v_p[i] = b
+    outputs.wall_velocity[i] = vw
+
+
+# Modified dynamic boundary conditions (English, Dominguez, Vacondio, Crespo, Stansby, Lind, Chiapponi &
+# Gomez-Gesteira 2022, Comp. Part. Mech. 9:1-15). Boundary particle b at x_b has a ghost node x_g = x_b + g_b,
+# mirrored through the wall face (``warp_sph.walls``). At x_g the first-order corrected interpolation of the fluid
+# density (Liu & Liu 2006) solves, over fluid neighbours j of the ghost node (V_j = m / rho_j, W = W(x_g - x_j)),
+#     [ sum V W      sum V (x_j - x_g)^T W     ] [ rho_g      ]   [ sum m W      ]
+#     [ sum V gradW  sum V gradW (x_j - x_g)^T ] [ grad rho_g ] = [ sum m gradW  ]
+# which reproduces a linear density field exactly; then rho_b = rho_g + (x_b - x_g) . grad rho_g, the density
+# extrapolated back along the normal, so a wall particle reads the hydrostatic pressure of its own depth. Where
+# |det A| < MDBC_DET_MIN (a ghost node at the free surface or in a thin film), rho_g is the Shepard mean
+# sum m W / sum V W and rho_b = rho_g; with no fluid neighbour, rho0. rho_b >= rho0, so walls never pull fluid
+# (as the dynamic boundary's). The wall's velocity stays its own in the records (continuity sees it); the
+# viscous terms see ``wall_velocity``: noslip 2 v_wall - v_g, freeslip v_g with its normal part mirrored,
+# v_g - 2 ((v_g - v_wall) . n) n, v_g the ghost node's Shepard velocity. It reads fluid records only and
+# rewrites boundary ones, so the launch has no race.
+MDBC = NeighbourPass(
+    "mdbc_walls",
+    WallInputs,
+    WallOutputs,
+    _mdbc_begin,
+    _mdbc_pair,
+    _mdbc_finish,
     boundary_sees_fluid_only=True,
 )
 

@@ -106,3 +106,15 @@ def surface_distance(mesh: wp.uint64, x: wp.array[wp.vec3], max_distance: float,
         distance_out[i] = wp.length(wp.mesh_eval_position(mesh, q.face, q.u, q.v) - x[i])
     else:
         distance_out[i] = max_distance
+
+
+@wp.kernel
+def closest_point(mesh: wp.uint64, x: wp.array[wp.vec3], max_distance: float, closest_out: wp.array[wp.vec3]):
+    """The surface point nearest each point [m] (the point itself where none lies within ``max_distance``):
+    the face an mDBC wall particle is mirrored through (``warp_sph.walls``)."""
+    i = wp.tid()
+    q = wp.mesh_query_point_no_sign(mesh, x[i], max_distance)
+    if q.result:
+        closest_out[i] = wp.mesh_eval_position(mesh, q.face, q.u, q.v)
+    else:
+        closest_out[i] = x[i]

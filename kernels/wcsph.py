@@ -8,9 +8,11 @@ Boundary particles move only as their wall's prescribed motion moves them (``war
 hold the wall's velocity. With WALL_DYNAMIC they are dynamic boundary particles (Crespo et al. 2007,
 as in DualSPHysics): their density evolves by the continuity equation from fluid neighbours and they exert
 pressure through the Tait equation. With WALL_ADAMI ``kernels.corrections.WALLS`` sets their pressure and a
-fictitious no-slip velocity (a separate array) from the fluid before every rates pass (Adami et al. 2012).
-Either way the continuity equation and artificial viscosity see the wall's own velocity; only laminar viscosity sees
-the fictitious velocity.
+fictitious no-slip velocity (a separate array) from the fluid before every rates pass (Adami et al. 2012); with
+WALL_MDBC ``kernels.corrections.MDBC`` sets their density from the fluid at a ghost node mirrored through the wall
+face, and a fictitious velocity, before every rates pass (English et al. 2022), and walls get no rates of their own.
+The continuity equation always sees the wall's own velocity; laminar viscosity sees the fictitious velocity of
+Adami and mDBC walls, artificial viscosity that of mDBC walls.
 
 Equations (r_ij = x_i - x_j, v_ij = v_i - v_j, grad_i W_ij = r_ij / r W'(r), V_j = m_j / rho_j):
     Tait EOS           p = B ((rho / rho0)^7 - 1),  B = rho0 c0^2 / 7,  c = c0 (rho / rho0)^3
@@ -40,6 +42,7 @@ from warp_sph.kernels.constants import (
     VISCOSITY_ARTIFICIAL,
     VISCOSITY_LAMINAR,
     WALL_ADAMI,
+    WALL_MDBC,
     Records,
     SphConstants,
     owns,
@@ -124,6 +127,10 @@ def rates_pass(diffusion: int, viscosity: int, wall: int, shape: int | None = No
     artificial = viscosity == VISCOSITY_ARTIFICIAL
     laminar = viscosity == VISCOSITY_LAMINAR
     adami_laminar = laminar and wall == WALL_ADAMI
+    mdbc = wall == WALL_MDBC
+    # The walls' fictitious velocity (``inputs.wall_velocity``) enters the viscous terms: Adami walls' in the
+    # laminar term, mDBC walls' in either viscosity.
+    fictitious = adami_laminar or mdbc
 
     @wp.func
     def begin(i: int, consts: SphConstants, rec: Records, inputs: RatesInputs):
@@ -134,6 +141,8 @@ def rates_pass(diffusion: int, viscosity: int, wall: int, shape: int | None = No
         q.active = q.x[consts.own_axis] >= inputs.needed_min and q.x[consts.own_axis] < inputs.needed_max
         q.v = xyz(bi)
         q.fluid = ai[3] > 0.0
+        if wp.static(mdbc):
+            q.active = q.active and q.fluid  # mDBC sets wall densities from the fluid: walls need no rates
         q.rho = wp.abs(ai[3])
         q.p_r2 = bi[3]
         q.c = sound_speed(consts, q.rho)
@@ -182,7 +191,12 @@ def rates_pass(diffusion: int, viscosity: int, wall: int, shape: int | None = No
                         drho_ji -= consts.rho0 / (consts.c0 * consts.c0) * wp.dot(consts.gravity, -rij)
                     diffusion_scale = 2.0 * consts.delta * consts.half_support * consts.c0
                     out.drho += diffusion_scale * drho_ji * (-r * dw) / (r2 + consts.eta2) * vol_j
-            vr = wp.dot(vij, rij)
+            vij_visc = vij
+            if wp.static(fictitious):
+                if not fluid_j:
+                    # The wall's fictitious velocity, for viscosity only.
+                    vij_visc = q.v - inputs.wall_velocity[j]
+            vr = wp.dot(vij_visc, rij)
             mu = consts.half_support * vr / (r2 + consts.eta2)
             out.mu_max = wp.max(q.mu_max, wp.abs(mu))
             pij = q.p_r2 + bj[3]
@@ -191,11 +205,6 @@ def rates_pass(diffusion: int, viscosity: int, wall: int, shape: int | None = No
                     pij -= monaghan_pi(consts, q.c, rhoi, rhoj, mu)
             out.acc -= (consts.mass * pij) * grad
             if wp.static(laminar):
-                vij_visc = vij
-                if wp.static(adami_laminar):
-                    if not fluid_j:
-                        # Adami walls: the fictitious no-slip velocity, for viscosity only.
-                        vij_visc = q.v - inputs.wall_velocity[j]
                 out.acc += laminar_factor(consts, rhoi, rhoj, r, r2, dw) * vij_visc
         return out
 
@@ -218,6 +227,7 @@ def rates_pass(diffusion: int, viscosity: int, wall: int, shape: int | None = No
 
     names = {0: "none", 1: "molteni", 2: "fourtakas"}
     name = f"rates_{names[diffusion]}_{'laminar' if laminar else 'artificial'}{'_adami' if adami_laminar else ''}"
+    name += "_mdbc" if mdbc else ""
     name += f"_shape{shape}" if fixed_shape else ""
     # 128 threads: more resident blocks per SM for this register-heavy loop.
     return NeighbourPass(
@@ -519,6 +529,8 @@ def wall_force_pass(viscosity: int, wall: int) -> NeighbourPass:
     artificial = viscosity == VISCOSITY_ARTIFICIAL
     laminar = viscosity == VISCOSITY_LAMINAR
     adami_laminar = laminar and wall == WALL_ADAMI
+    mdbc = wall == WALL_MDBC
+    fictitious = adami_laminar or mdbc
 
     @wp.func
     def begin(i: int, consts: SphConstants, rec: Records, inputs: RatesInputs):
@@ -529,7 +541,7 @@ def wall_force_pass(viscosity: int, wall: int) -> NeighbourPass:
         q.active = ai[3] <= 0.0
         q.v = xyz(bi)
         q.v_visc = q.v
-        if wp.static(adami_laminar):
+        if wp.static(fictitious):
             if q.active:
                 q.v_visc = inputs.wall_velocity[i]
         q.rho = wp.abs(ai[3])
@@ -558,7 +570,7 @@ def wall_force_pass(viscosity: int, wall: int) -> NeighbourPass:
         r = wp.sqrt(r2)
         dw = kernel_dwdr(consts.kernel, r)
         grad = rij * (dw / r)  # grad_b W_bf = -grad_f W_fb
-        vij = q.v - xyz(bj)
+        vij = q.v_visc - xyz(bj)
         pij = q.p_r2 + bj[3]
         if wp.static(artificial):
             vr = wp.dot(vij, rij)
@@ -576,4 +588,5 @@ def wall_force_pass(viscosity: int, wall: int) -> NeighbourPass:
         outputs.force[i] = q.f
 
     name = f"wall_force_{'laminar' if laminar else 'artificial'}{'_adami' if adami_laminar else ''}"
+    name += "_mdbc" if mdbc else ""
     return NeighbourPass(name, RatesInputs, WallForceOutputs, begin, pair, finish, boundary_sees_fluid_only=True)

@@ -13,7 +13,8 @@ import math
 
 import numpy as np
 
-from warp_sph import geometry
+from warp_sph import geometry, walls
+from warp_sph.geometry import near
 from warp_sph.model import GAMMA, Model
 from warp_sph.scene import Scene, SceneError, body_names
 from warp_sph.smoothing import KERNELS
@@ -58,41 +59,6 @@ def _index_lattice(lo_index, hi_index, dims):
     axes = [np.arange(lo_index[a], hi_index[a]) for a in range(dims)]
     grid = np.meshgrid(*axes, indexing="ij")
     return np.stack([g.ravel() for g in grid], axis=1)
-
-
-def near(points: np.ndarray, others: np.ndarray, radius: float) -> np.ndarray:
-    """Mask of ``points`` that lie closer than ``radius`` to any of ``others`` (cell hashing, no SciPy)."""
-    if len(points) == 0 or len(others) == 0:
-        return np.zeros(len(points), dtype=bool)
-    dims = points.shape[1]
-    cell_o = np.floor(others / radius).astype(np.int64)
-    lo = np.minimum(cell_o.min(axis=0), np.floor(points / radius).astype(np.int64).min(axis=0)) - 2
-    span = np.maximum(cell_o.max(axis=0), np.floor(points / radius).astype(np.int64).max(axis=0)) - lo + 3
-
-    def key(c):
-        k = np.zeros(len(c), dtype=np.int64)
-        for a in range(dims):
-            k = k * span[a] + (c[:, a] - lo[a])
-        return k
-
-    ko = key(cell_o)
-    order = np.argsort(ko, kind="stable")
-    ko_sorted = ko[order]
-    cell_p = np.floor(points / radius).astype(np.int64)
-    hit = np.zeros(len(points), dtype=bool)
-    for shift in np.ndindex(*([3] * dims)):
-        kp = key(cell_p + (np.array(shift) - 1))
-        start = np.searchsorted(ko_sorted, kp, side="left")
-        stop = np.searchsorted(ko_sorted, kp, side="right")
-        # Cells hold few points; loop over the k-th candidate of each cell.
-        depth = int((stop - start).max(initial=0))
-        for k in range(depth):
-            has = start + k < stop
-            idx = np.where(has)[0]
-            cand = order[start[idx] + k]
-            d2 = np.sum((points[idx] - others[cand]) ** 2, axis=1)
-            hit[idx[d2 < radius * radius]] = True
-    return hit
 
 
 def _mesh_particles(scene: Scene, sec, path: str, dp: float, shell=None, log=None) -> np.ndarray:
@@ -437,6 +403,8 @@ def build(scene: Scene) -> Model:
     model.geometry_log = log
     # Each boundary's particle ids [first, end): boundary particles follow the fluid.
     model.bodies = {name: (len(fluid) + first, len(fluid) + end) for name, first, end in bodies}
+    if getattr(scene.solver, "boundary_model", None) == "mdbc":
+        model.ghost = pad(walls.ghost_offsets(scene, bnd, bodies, dp, up)).astype(np.float32)
     if any(b.motion is not None for b in scene.boundaries):
         from warp_sph.motion import swept_bounds
 

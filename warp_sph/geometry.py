@@ -143,6 +143,41 @@ def load(section, key: str, base_dir, source: str) -> Mesh:
     return Mesh(pts, tris, f"{key} ({path.name})")
 
 
+def near(points: np.ndarray, others: np.ndarray, radius: float) -> np.ndarray:
+    """Mask of ``points`` that lie closer than ``radius`` to any of ``others`` (cell hashing, no SciPy)."""
+    if len(points) == 0 or len(others) == 0:
+        return np.zeros(len(points), dtype=bool)
+    dims = points.shape[1]
+    cell_o = np.floor(others / radius).astype(np.int64)
+    lo = np.minimum(cell_o.min(axis=0), np.floor(points / radius).astype(np.int64).min(axis=0)) - 2
+    span = np.maximum(cell_o.max(axis=0), np.floor(points / radius).astype(np.int64).max(axis=0)) - lo + 3
+
+    def key(c):
+        k = np.zeros(len(c), dtype=np.int64)
+        for a in range(dims):
+            k = k * span[a] + (c[:, a] - lo[a])
+        return k
+
+    ko = key(cell_o)
+    order = np.argsort(ko, kind="stable")
+    ko_sorted = ko[order]
+    cell_p = np.floor(points / radius).astype(np.int64)
+    hit = np.zeros(len(points), dtype=bool)
+    for shift in np.ndindex(*([3] * dims)):
+        kp = key(cell_p + (np.array(shift) - 1))
+        start = np.searchsorted(ko_sorted, kp, side="left")
+        stop = np.searchsorted(ko_sorted, kp, side="right")
+        # Cells hold few points; loop over the k-th candidate of each cell.
+        depth = int((stop - start).max(initial=0))
+        for k in range(depth):
+            has = start + k < stop
+            idx = np.where(has)[0]
+            cand = order[start[idx] + k]
+            d2 = np.sum((points[idx] - others[cand]) ** 2, axis=1)
+            hit[idx[d2 < radius * radius]] = True
+    return hit
+
+
 def _lattice_block(lower, upper, dp):
     """First point ``lower + s / 2`` (3,), spacing s (3,) and counts n (3,) of the lattice that fills the box
     [lower, upper] face to face: n = round(L / dp), s = L / n per axis (n = 0 below half a spacing)."""

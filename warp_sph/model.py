@@ -50,6 +50,9 @@ class Model:
             depth below its block's top, a wall particle's below the fluid above it (0 where none is); the
             hydrostatic part of ``rho`` (a velocity field's own pressure not included). DFSPH's first step starts
             its density solve from it.
+        ghost: (n_boundary, 3) float32 offset [m] from each boundary particle (by id - n_fluid) to its mDBC ghost
+            node, twice its distance to the wall face along the face's normal (``warp_sph.walls``); None unless
+            ``solver.boundary_model`` is mdbc.
     """
 
     x: np.ndarray
@@ -76,6 +79,7 @@ class Model:
     bodies: dict = None
     swept: tuple = None
     p_hydrostatic: np.ndarray = None
+    ghost: np.ndarray = None
 
     @property
     def n(self) -> int:

@@ -210,11 +210,21 @@ SCENE = Key(
                 ),
                 "boundary_model": Key(
                     "choice",
-                    "boundary particles: dynamic (density by continuity, Crespo et al. 2007, as DualSPHysics) or "
+                    "boundary particles: dynamic (density by continuity, Crespo et al. 2007, as DualSPHysics), "
                     "adami (pressure and no-slip velocity extrapolated from the fluid, Adami et al. 2012; walls' "
-                    "first layer half a spacing outside the wall face)",
+                    "first layer half a spacing outside the wall face) or mdbc (modified dynamic boundary, English "
+                    "et al. 2022: each wall particle's density interpolated, first-order corrected, at its ghost "
+                    "node mirrored through the wall face, as DualSPHysics 5)",
                     default="dynamic",
-                    choices=("dynamic", "adami"),
+                    choices=("dynamic", "adami", "mdbc"),
+                    scheme="wcsph",
+                ),
+                "mdbc_slip": Key(
+                    "choice",
+                    "mdbc walls' velocity in the viscous terms: noslip (the ghost node's velocity mirrored about the "
+                    "wall's, 2 v_wall - v_ghost) or freeslip (only its normal part mirrored: no shear)",
+                    default="noslip",
+                    choices=("noslip", "freeslip"),
                     scheme="wcsph",
                 ),
                 "density_model": Key(

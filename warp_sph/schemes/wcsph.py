@@ -1,6 +1,6 @@
 """Weakly-compressible SPH (``solver.scheme: wcsph``): one step is the pipeline
 
-    neighbours (sort by cell, pack records) -> density (summation, optional) -> walls (Adami, optional)
+    neighbours (sort by cell, pack records) -> density (summation, optional) -> walls (Adami or mDBC, optional)
     -> rates (continuity, momentum, stable dt) -> integrate (symplectic or Verlet) -> shift (optional)
 
 All scratch memory is allocated in the constructor; :meth:`Wcsph.step` only launches kernels. The equations
@@ -150,7 +150,7 @@ def launch_shift(scheme, reach: wp.array, state_out: State):
 
 
 class Wcsph(Scheme):
-    """Weakly-compressible SPH with dynamic or Adami wall particles; symplectic or Verlet time integration;
+    """Weakly-compressible SPH with dynamic, Adami or mDBC wall particles; symplectic or Verlet time integration;
     optional summation density and particle shifting. See :class:`~warp_sph.schemes.base.Scheme`."""
 
     def __init__(self, model, scene, device, capacity=None, bounds=None, align=None):
@@ -162,6 +162,7 @@ class Wcsph(Scheme):
         self.rates_pass = kw.rates_pass(diffusion, viscosity, wall, shape)
         self.wall_force_pass = kw.wall_force_pass(viscosity, wall)  # built here, compiled on first use
         self.adami = wall == kc.WALL_ADAMI
+        self.mdbc = wall == kc.WALL_MDBC
         self.shifting = cfg.shifting > 0.0
         self.summation = cfg.density_model == "summation"
         if self.shifting:  # W(dp), by the device functions the shifting pass evaluates
@@ -188,7 +189,7 @@ class Wcsph(Scheme):
         self.dt_step = wp.zeros(1, dtype=float, device=dev)
         self.step_count = wp.zeros(1, dtype=int, device=dev)
         # Adami walls' fictitious no-slip velocities, in cell order (one unused entry for other walls).
-        self.wall_velocity = wp.zeros(n if self.adami else 1, dtype=wp.vec3, device=dev)
+        self.wall_velocity = wp.zeros(n if self.adami or self.mdbc else 1, dtype=wp.vec3, device=dev)
         self._rates_in = kw.RatesInputs()
         self._rates_in.wall_velocity = self.wall_velocity
         # Per rates evaluation of a step (symplectic: t, t + dt/2), where rates are needed along own_axis.
@@ -206,6 +207,10 @@ class Wcsph(Scheme):
         none = wp.zeros(1, dtype=wp.vec3, device=dev)
         self._walls_in.body = wp.zeros(1, dtype=int, device=dev)
         self._walls_in.acceleration = self._walls_in.omega = self._walls_in.alpha = self._walls_in.centre = none
+        self._walls_in.rotation = wp.zeros(1, dtype=wp.mat33, device=dev)
+        ghost = model.ghost if self.mdbc and model.n_boundary > 0 else np.zeros((1, 3), np.float32)
+        self._walls_in.ghost = wp.array(ghost, dtype=wp.vec3, device=dev)
+        self._walls_in.slip = kcorr.MDBC_SLIP[cfg.mdbc_slip]
         self._walls_out = kcorr.WallOutputs()
         self._walls_out.wall_velocity = self.wall_velocity
         self._shift_in = kcorr.ShiftInputs()
@@ -225,21 +230,23 @@ class Wcsph(Scheme):
         :class:`warp_sph.motion.Motion`, whose per-body arrays it updates at every placement)."""
         w = self._walls_in
         w.moving = 1
-        w.body, w.acceleration, w.omega, w.alpha, w.centre = (
+        w.body, w.acceleration, w.omega, w.alpha, w.centre, w.rotation = (
             motion.body,
             motion.acceleration,
             motion.omega,
             motion.alpha,
             motion.centre_now,
+            motion.rotation,
         )
 
     @staticmethod
     def _pass_chain(cfg) -> tuple:
         """``(per_rates, evaluations, resum)`` of a step with solver settings ``cfg``: the passes over
         neighbours each rates evaluation chains (summation density and Adami walls before the rates pass), the
-        rates evaluations (symplectic: 2), and 1 when the step ends with the density of the new positions."""
+        rates evaluations (symplectic: 2), and 1 when the step ends with the density of the new positions. The
+        mDBC pass counts 3: a wall particle sums the fluid around its ghost node, up to two supports away."""
         summation = int(cfg.density_model == "summation")
-        per_rates = 1 + int(cfg.boundary_model == "adami") + summation
+        per_rates = 1 + int(cfg.boundary_model == "adami") + 3 * int(cfg.boundary_model == "mdbc") + summation
         return per_rates, 2 if cfg.integrator == "symplectic" else 1, summation
 
     @staticmethod
@@ -377,13 +384,12 @@ class Wcsph(Scheme):
         )
 
     def complete(self, rec: kc.Records):
-        """What the records need before a pass over pair forces: summation density, Adami wall records."""
+        """What the records need before a pass over pair forces: summation density, Adami or mDBC wall records."""
         if self.summation:
             self.density(rec)
-        if self.adami:
-            kn.launch(
-                kcorr.WALLS, self.cells, self.reach, self.consts, rec, self._walls_in, self._walls_out, self.device
-            )
+        if self.adami or self.mdbc:
+            walls = kcorr.WALLS if self.adami else kcorr.MDBC
+            kn.launch(walls, self.cells, self.reach, self.consts, rec, self._walls_in, self._walls_out, self.device)
 
     def shift(self, state_out: State):
         """Particle shifting of the new state, from the concentration gradient at the step's start."""
