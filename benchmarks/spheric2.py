@@ -8,7 +8,8 @@ and prints one table: particles (fluid, boundary), mean neighbours, ms per step 
 (neighbour sort/reorder, forces, integration; measured in a separate synchronised pass), steps/s,
 particle-steps/s (fluid + boundary particles, as DualSPHysics counts them) and device bytes per particle
 (measured from the memory pool on a GPU, and as the arrays add up, `B/acct`, on any device).
-Rows: warp_sph with the chosen integrator, warp_sph with the other one, and example_sph at about the same
+Rows: warp_sph with the chosen integrator (one row per wall model of ``--walls``, each step's cost against the
+first's), warp_sph with the other one, and example_sph at about the same
 particle count; with ``--dfsph-steps N``, DFSPH on the same case (time per step, dt, iterations per step, wall
 seconds per simulated second beside WCSPH's). On a GPU it also prints the forces stage's pairs/s and the rates
 kernel's registers and theoretical occupancy. Imports no exporter (no pxr, no pyvista).
@@ -82,9 +83,11 @@ def rates_occupancy(sim, device):
     return regs, min(64, blocks * warps_per_block) / 64
 
 
-def bench_warp_sph(dp, ratio, integrator, device, steps, warmup, profile_steps, scheme="wcsph", lists=None):
+def bench_warp_sph(
+    dp, ratio, integrator, device, steps, warmup, profile_steps, scheme="wcsph", lists=None, walls="dynamic"
+):
     """One warp_sph row; ``lists`` (DFSPH): True passes over neighbour lists, False over the cells, None the
-    device's default (``warp_sph.schemes.dfsph.LIST_DEVICES``)."""
+    device's default (``warp_sph.schemes.dfsph.LIST_DEVICES``); ``walls``: WCSPH's ``solver.boundary_model``."""
     import warp_sph.schemes.dfsph as dfsph
     from warp_sph.scene import load_scene
     from warp_sph.simulation import Simulation
@@ -99,6 +102,7 @@ def bench_warp_sph(dp, ratio, integrator, device, steps, warmup, profile_steps, 
     scene.solver.scheme = scheme
     if scheme == "wcsph":
         scene.solver.integrator = integrator
+        scene.solver.boundary_model = walls
     before = _mem_used(device)
     t0 = time.perf_counter()
     sim = Simulation(scene, device=device)
@@ -132,7 +136,7 @@ def bench_warp_sph(dp, ratio, integrator, device, steps, warmup, profile_steps, 
     neighbours = mean_neighbours(sim)
     regs, occupancy = rates_occupancy(sim, device) if scheme == "wcsph" else (None, None)
     return {
-        "code": f"warp_sph {integrator}, h/dp {ratio:g}"
+        "code": f"warp_sph {integrator}, h/dp {ratio:g}" + ("" if walls == "dynamic" else f", {walls}")
         if scheme == "wcsph"
         else f"warp_sph DFSPH {'lists' if sim.scheme.listed else 'cells'}, h/dp {ratio:g}",
         "scheme": scheme,
@@ -209,6 +213,12 @@ def main(argv=None):
     p.add_argument("--profile-steps", type=int, default=20, help="synchronised steps for the stage split")
     p.add_argument("--no-compare", action="store_true", help="skip the other integrator and example_sph")
     p.add_argument("--json", help="also write the table as JSON to this file")
+    p.add_argument(
+        "--walls",
+        default="dynamic",
+        help="comma-separated WCSPH wall models (dynamic, adami, mdbc): a row each with the chosen integrator, "
+        "side by side with the first",
+    )
     p.add_argument("--dfsph-steps", type=int, default=0, help="also time this many DFSPH steps of the same case")
     p.add_argument("--dfsph-both-loops", action="store_true", help="DFSPH over neighbour lists and over the cells")
     p.add_argument(
@@ -228,7 +238,11 @@ def main(argv=None):
         cells.CELLS_PER_SUPPORT[kind] = (args.cells_per_support,)
         cells.CELLS_PER_PARTICLE[kind] = 32
     bench = (device, args.steps, args.warmup)
-    rows = [bench_warp_sph(args.dp, args.smoothing_ratio, args.integrator, *bench, args.profile_steps)]
+    walls = args.walls.split(",")
+    rows = [
+        bench_warp_sph(args.dp, args.smoothing_ratio, args.integrator, *bench, args.profile_steps, walls=w)
+        for w in walls
+    ]
     if not args.no_compare:
         other = "symplectic" if args.integrator == "verlet" else "verlet"
         rows.append(bench_warp_sph(args.dp, args.smoothing_ratio, other, *bench, args.profile_steps))
@@ -268,10 +282,12 @@ def main(argv=None):
         "bytes_per_particle",
         "accounted_bytes_per_particle",
     ]
-    print(f"{'code':30s} " + " ".join(f"{c:>{w}s}" for c, w, _ in cols))
+    print(f"{'code':36s} " + " ".join(f"{c:>{w}s}" for c, w, _ in cols))
     for r in rows:
         cells = [_fmt(r.get(k), spec).rjust(w) for k, (_, w, spec) in zip(keys, cols, strict=True)]
-        print(f"{r['code']:30s} " + " ".join(cells))
+        print(f"{r['code']:36s} " + " ".join(cells))
+    for r in rows[1 : len(walls)]:
+        print(f"{r['code']}: {r['ms_per_step'] / rows[0]['ms_per_step']:.3f}x the step of {rows[0]['code']}")
     best = rows[0]["particle_steps_per_s"]
     print(
         f"ratio to DualSPHysics 5.4 on an H100 at dp = 0.006 ({DUALSPHYSICS_H100:.3g} particle-steps/s): "

@@ -2,6 +2,7 @@
 
     WALLS   Adami et al. (2012) wall particles, before each rates pass (``boundary_model: adami``)
     MDBC    modified dynamic boundary (English et al. 2022), before each rates pass (``boundary_model: mdbc``)
+    GUARD   no penetration: after each step, no fluid particle closes on a wall particle below a distance
     SHIFT   particle shifting after each step (``solver.shifting``)
 
 Each is its own compiled kernel (see :mod:`warp_sph.kernels.neighbours`), so scenes that use neither never
@@ -312,6 +313,129 @@ MDBC = NeighbourPass(
     _mdbc_pair,
     _mdbc_finish,
     boundary_sees_fluid_only=True,
+)
+
+
+# --- no penetration ----------------------------------------------------------------------------------------
+
+
+@wp.struct
+class GuardInputs:
+    """Attributes: contact: the closest a fluid particle may come to a wall particle in a step [m]
+    (``contact_distance``); x, v: (n,) the new state's positions [m] and velocities [m/s] in the records' cell
+    order (the arrays ``GuardOutputs`` corrects)."""
+
+    contact: float
+    x: wp.array[wp.vec3]
+    v: wp.array[wp.vec3]
+
+
+@wp.struct
+class GuardOutputs:
+    """Attributes: x: (n,) positions after the step [m], corrected in place; v: (n,) velocities after the step
+    [m/s], corrected in place (both in the records' cell order)."""
+
+    x: wp.array[wp.vec3]
+    v: wp.array[wp.vec3]
+
+
+@wp.struct
+class GuardParticle:
+    x: wp.vec3
+    active: bool
+    dx: wp.vec3
+    v: wp.vec3
+    hit: bool
+
+
+@wp.func
+def _step_displacement(consts: SphConstants, x_new: wp.vec3, x_old: wp.vec3):
+    """x_new - x_old, to the nearest image along periodic axes (x_new is wrapped into the domain)."""
+    d = x_new - x_old
+    for a in range(3):
+        if consts.period[a] > 0.0:
+            d[a] = d[a] - consts.period[a] * wp.round(d[a] / consts.period[a])
+    return d
+
+
+@wp.func
+def _guard_begin(i: int, consts: SphConstants, rec: Records, inputs: GuardInputs):
+    q = GuardParticle()
+    q.x = xyz(rec.x_rho[i])
+    q.active = rec.x_rho[i][3] > 0.0
+    q.dx = wp.vec3(0.0)
+    q.v = wp.vec3(0.0)
+    q.hit = False
+    if q.active:
+        q.dx = _step_displacement(consts, inputs.x[i], q.x)
+        q.v = inputs.v[i]
+    return q
+
+
+@wp.func
+def _guard_pair(
+    q: GuardParticle,
+    j: int,
+    aj: wp.vec4,
+    rij: wp.vec3,
+    r2: float,
+    consts: SphConstants,
+    rec: Records,
+    inputs: GuardInputs,
+    outputs: GuardOutputs,
+):
+    out = q
+    if aj[3] > 0.0 or r2 == 0.0:
+        return out
+    r_min = inputs.contact
+    r_new = rij + out.dx
+    d2 = wp.dot(r_new, r_new)
+    if d2 >= r_min * r_min:
+        return out
+    out.hit = True
+    d = wp.sqrt(d2)
+    n = r_new / wp.max(d, 1.0e-12)
+    # The step may close the gap to r_min at most; one already closer may not approach further (pushing it out to
+    # r_min at once would throw it).
+    target = wp.min(r_min, wp.sqrt(r2))
+    if d < target:
+        out.dx += (target - d) * n
+    approach = wp.dot(out.v - xyz(rec.v_p[j]), n)
+    if approach < 0.0:
+        out.v -= approach * n
+    return out
+
+
+@wp.func
+def _guard_finish(
+    i: int, q: GuardParticle, consts: SphConstants, rec: Records, inputs: GuardInputs, outputs: GuardOutputs
+):
+    if q.hit:  # untouched particles keep their new state bit for bit
+        outputs.x[i] = wrap_position(consts, q.x + q.dx)
+        outputs.v[i] = q.v
+
+
+def contact_distance(dimensions: int, dp: float) -> float:
+    """The closest a fluid particle may come to a wall particle [m]: CONTACT_FACTOR sqrt(d) dp / 2, the distance from
+    a wall's lattice at which the deepest hollow between its particles (the centre of a square of them in 3D, the
+    midpoint of two in 2D) meets the wall's face, with 6 % to spare. At rest the first fluid layer sits 1 dp from the
+    wall's first layer (0.75 dp in 2D, 0.92 dp in 3D)."""
+    return CONTACT_FACTOR * 0.5 * float(dimensions) ** 0.5 * dp
+
+
+CONTACT_FACTOR = 1.06
+
+# No penetration, after each step (both schemes' walls; DFSPH applies the same rule to the velocity before its
+# advection, ``kernels.dfsph.CONTACT``). For fluid particle i with new position x_i' and wall neighbour j (its
+# position at the step's start; the records of the step's start), r' = x_i' - x_j: where |r'| < r_min
+# (``contact_distance``), x_i' moves out along r' to min(r_min, |r_ij|), so a step closes the gap to r_min at most
+# and one that starts closer does not approach further; and the velocity loses its part towards j,
+# v_i -= min(0, (v_i - v_j) . n) n. Walls, whatever their model, hold a fluid whose pressure pushes it off them; a
+# splash whose pressure is about zero (a thin jet, spray) and reaches a wall at speed is held only by this guard,
+# which never acts on water the walls hold. Reads only fluid particle i's own slot of the new state and the start's
+# wall records, and writes i's slot alone, so the launch has no race.
+GUARD = NeighbourPass(
+    "wall_guard", GuardInputs, GuardOutputs, _guard_begin, _guard_pair, _guard_finish, boundary_sees_fluid_only=True
 )
 
 

@@ -227,6 +227,14 @@ SCENE = Key(
                     choices=("noslip", "freeslip"),
                     scheme="wcsph",
                 ),
+                "wall_guard": Key(
+                    "bool",
+                    "no penetration: after each step no fluid particle closes on a wall particle to less than "
+                    "1.06 sqrt(d) dp / 2 (0.75 dp in 2D, 0.92 dp in 3D), and its velocity towards the wall is "
+                    "removed; it acts on splashes that reach a wall at speed without the pressure to be held off",
+                    default=True,
+                    scheme="wcsph",
+                ),
                 "density_model": Key(
                     "choice",
                     "continuity (with delta-SPH) or summation",

@@ -14,9 +14,10 @@ Cases and targets (the validation issue's):
     spheric2_3d     SPHERIC Test 2 (Kleefsman et al. 2005) to t = 1.5 s against the MARIN experiment: water
                     height gauges H1-H4, mean absolute error over t <= 1.5 s within 1 cm at dp <= 0.01 m,
                     2 cm coarser; arrival times at H3 and H2 (height > 2 cm, the experiment's bracketed by its
-                    subsampled record); P1's pressure rise within 0.02 s of the experiment's 0.396 s; peaks
-                    and plateaus of P1 and P3 reported; no escaped particle; resolution = 1 / dp in 1/m
-                    (default 25, dp = 0.04 m).
+                    subsampled record); P1's pressure rise within 0.02 s of the experiment's 0.396 s; P1's
+                    first peak within 25 % of the experiment's (P3's reported), P1's and P3's plateaus over
+                    0.6-1.0 s within 10 % (warp_sph/data/marin_spheric2_pressure_summary.csv); no escaped
+                    particle; resolution = 1 / dp in 1/m (default 25, dp = 0.04 m).
     wavemaker_2d    piston wave maker in depth d = 0.3 m, period T = 1 s, stroke S: wave height between 2 and
                     3 wavelengths from the piston within 5 % of first-order wave-maker theory, H / S =
                     2 (cosh 2kd - 1) / (sinh 2kd + 2kd) with omega^2 = g k tanh kd, and the wavelength within
@@ -43,6 +44,10 @@ G = 9.81
 
 # The time-stepping scheme the cases run (``validate --scheme``); None: each scene's own.
 SCHEME = None
+# WCSPH's wall model (``validate --boundary-model``); None: each scene's own.
+BOUNDARY_MODEL = None
+# SPHERIC Test 2's end time [s] (``validate --end-time``); None: 1.5 s.
+END_TIME = None
 
 # Solver keys a case sets when ``--scheme`` runs its scene under another scheme: the same physics in that scheme's
 # terms. The still tank's WCSPH scene is damped by the artificial viscosity it leaves at its default (alpha =
@@ -68,6 +73,8 @@ def _scene(name):
         scene.solver.scheme = SCHEME
         for key, value in _scheme_keys(name).items():
             setattr(scene.solver, key, value)
+    if BOUNDARY_MODEL is not None and scene.solver.scheme == "wcsph":
+        scene.solver.boundary_model = BOUNDARY_MODEL
     return scene
 
 
@@ -258,6 +265,13 @@ def _crossing(t, y, level):
     return float(t[k - 1] + (level - y[k - 1]) / (y[k] - y[k - 1]) * (t[k] - t[k - 1]))
 
 
+# The experiment's pressure summary (warp_sph/data/marin_spheric2_pressure_summary.csv) and the targets it is
+# judged by: each first peak is the largest filtered pressure in its window [s].
+PEAK_WINDOW = {"P1": (0.35, 0.55), "P3": (0.40, 0.60)}
+PEAK_TOLERANCE = {"P1": 0.25, "P3": None}  # relative; None: reported only
+PLATEAU_TOLERANCE = 0.10
+
+
 def spheric2_3d(resolution, device, out):
     from warp_sph.probes import ProbeWriter
     from warp_sph.simulation import Simulation
@@ -267,7 +281,7 @@ def spheric2_3d(resolution, device, out):
     scene.particle_spacing = dp
     sim = Simulation(scene, device=device)
     writer = ProbeWriter(sim, out)
-    sim.run(1.5, on_sample=writer)
+    sim.run(END_TIME or 1.5, on_sample=writer)
     writer.close()
     rows, metrics, plots = spheric2_metrics(out / "probes.csv", dp)
     metrics.append(("fluid particles escaped", len(sim.escaped), 0))
@@ -280,7 +294,7 @@ def spheric2_metrics(probes_csv, dp):
     data = np.genfromtxt(probes_csv, delimiter=",", names=True)
     t = data["time"]
     exp = _reference("marin_spheric2_heights.csv")
-    exp = exp[exp[:, 0] <= 1.5 + 1e-9]
+    exp = exp[exp[:, 0] <= min(1.5, float(t[-1])) + 1e-9]
     target = 0.01 if dp <= 0.01 + 1e-12 else 0.02
     rows, metrics, plots = [], [], []
     for k, gauge in enumerate(("H1", "H2", "H3", "H4")):
@@ -299,10 +313,12 @@ def spheric2_metrics(probes_csv, dp):
             (f"{gauge}: arrival time (height > 2 cm) [s]; experiment between {lo:g} and {hi:g} s", arrival, None)
         )
     scale = 1000.0 * G * 0.55
+    summary = {
+        (int(g), int(q)): (value, when) for g, q, value, when in _reference("marin_spheric2_pressure_summary.csv")
+    }
     for gauge in ("P1", "P3"):
         p = data[gauge]
         impact = _crossing(t, p, 0.1 * scale)
-        plateau = float(np.nanmean(p[(t >= 0.6) & (t <= 1.0)]))
         if gauge == "P1":
             metrics.append(
                 (
@@ -313,8 +329,32 @@ def spheric2_metrics(probes_csv, dp):
             )
         else:
             metrics.append(("P3: impact time (p > 0.1 rho0 g H) [s]", impact, None))
-        metrics.append((f"{gauge}: peak (filtered) [Pa]", float(np.nanmax(p)), None))
-        metrics.append((f"{gauge}: plateau, mean over 0.6-1.0 s [Pa]", plateau, None))
+        number = int(gauge[1])
+        lo, hi = PEAK_WINDOW[gauge]
+        window = (t >= lo) & (t <= hi)
+        peak = float(np.nanmax(p[window])) / scale if np.any(window) else math.nan
+        when = float(t[window][np.nanargmax(p[window])]) if np.any(window) else math.nan
+        exp_peak, exp_when = summary[(number, 0)]
+        metrics.append(
+            (
+                f"{gauge}: first peak / rho0 g H, {peak:.3g} at {when:.3f} s against the experiment's {exp_peak:g} at "
+                f"{exp_when:g} s: relative error",
+                abs(peak / exp_peak - 1.0),
+                PEAK_TOLERANCE[gauge],
+            )
+        )
+        plateau_t = (t >= 0.6) & (t <= 1.0)
+        plateau = float(np.nanmean(p[plateau_t])) / scale if t[-1] >= 1.0 - 1e-9 else math.nan
+        exp_plateau = summary[(number, 1)][0]
+        metrics.append(
+            (
+                f"{gauge}: plateau 0.6-1.0 s / rho0 g H, {plateau:.3g} against the experiment's {exp_plateau:g}: "
+                "relative error",
+                abs(plateau / exp_plateau - 1.0),
+                PLATEAU_TOLERANCE,
+            )
+        )
+        metrics.append((f"{gauge}: largest (filtered) [Pa]", float(np.nanmax(p)), None))
         rows += [(gauge, ti, math.nan, pi) for ti, pi in zip(t, p, strict=True)]
         plots.append(("t [s]", f"{gauge} [Pa]", t, None, p))
     return rows, metrics, plots
@@ -469,6 +509,8 @@ def _run_case(case, res, device, out):
         w.writerow(["quantity", "x", "reference", "warp_sph"])
         w.writerows(rows)
     title = f"{case}, resolution {res}, {sim.n_fluid} fluid particles, {sim.device}"
+    if BOUNDARY_MODEL is not None and sim.scene.solver.scheme == "wcsph":
+        title += f", {BOUNDARY_MODEL} walls"
     keys = _scheme_keys(case)
     if keys:
         title += ", " + ", ".join(f"solver.{k} = {v:g}" for k, v in keys.items())
@@ -498,9 +540,15 @@ def main(argv=None) -> int:
     p.add_argument(
         "--scheme", choices=sorted(SCHEMES), help="run the case with this solver.scheme (default: the scene's)"
     )
+    p.add_argument(
+        "--boundary-model",
+        choices=("dynamic", "adami", "mdbc"),
+        help="run the case with this WCSPH solver.boundary_model (default: the scene's)",
+    )
+    p.add_argument("--end-time", type=float, help="spheric2_3d: simulate to this time [s] (default 1.5)")
     args = p.parse_args(argv)
-    global SCHEME
-    SCHEME = args.scheme
+    global SCHEME, BOUNDARY_MODEL, END_TIME
+    SCHEME, BOUNDARY_MODEL, END_TIME = args.scheme, args.boundary_model, args.end_time
     res = args.resolution or CASES[args.case][1]
     if res < 3 or (args.convergence and res < 8):
         print(f"error: --resolution must be >= {8 if args.convergence else 3}, got {res}", file=sys.stderr)

@@ -73,12 +73,10 @@ CHEBYSHEV_CONDITION = 20.0
 # h = 2 dp, 2 s): 1.0 (the full warm start) loses a particle through the floor at 1.37 s; 0.5 leaves an rms
 # speed of 0.032 m/s in 28 density iterations per step; 0 the same speed in 48.
 WARM_START = 0.5
-# No penetration: the closest a fluid particle may come to a wall particle in a step, as a multiple of
-# sqrt(d) dp / 2, the distance from the wall's lattice at which the deepest hollow between its particles (the
-# centre of a square of them in 3D) meets the wall's face. At rest the first layer sits at 1 dp from the wall's.
-# In 2D (0.75 dp): a still tank's deepest probe read 1.5 % (9.8 % at 0.9 dp, where the contact carried part of
-# the weight); in 3D (0.92 dp) SPHERIC Test 2 lost no particle (at 0.75 dp a splash sank through the hollows).
-CONTACT_FACTOR = 1.06
+# No penetration: the closest a fluid particle may come to a wall particle in a step is
+# kernels.corrections.contact_distance (CONTACT_FACTOR sqrt(d) dp / 2, WCSPH's wall guard's too). In 2D (0.75 dp): a
+# still tank's deepest probe read 1.5 % (9.8 % at 0.9 dp, where the contact carried part of the weight); in 3D
+# (0.92 dp) SPHERIC Test 2 lost no particle (at 0.75 dp a splash sank through the hollows).
 # The most density excess one step corrects, as a fraction of rho0 (kernels.dfsph).
 ERROR_CAP = 0.01
 # The divergence solver leaves alone particles below this fraction of rho0 (kernels.dfsph).
@@ -256,7 +254,7 @@ class Dfsph(Scheme):
         self.rho_sum = wp.zeros(1, dtype=wp.int64, device=dev)
         self._in.rho_sum = self.rho_sum
         self._in.n_fluid = float(model.n_fluid)
-        self._in.contact = CONTACT_FACTOR * 0.5 * math.sqrt(model.dimensions) * model.dp
+        self._in.contact = kcorr.contact_distance(model.dimensions, model.dp)
         self._in.error_cap = ERROR_CAP * model.rho0
         self._in.divergence_floor = DIVERGENCE_FLOOR * model.rho0
         self._out = kd.DfsphOutputs()

@@ -217,6 +217,10 @@ class Wcsph(Scheme):
         self._shift_in.dt = self.dt_step
         self._wall_force = None  # allocated on the first force probe sample
         self._shift_in.mode = kcorr.SHIFT_MOVE
+        self.guard = bool(cfg.wall_guard)
+        self._guard_in = kcorr.GuardInputs()
+        self._guard_in.contact = kcorr.contact_distance(d, model.dp)
+        self._guard_out = kcorr.GuardOutputs()
         self._shift_out = kcorr.ShiftOutputs()
         self._shift_out.strain2 = wp.zeros(1, dtype=float, device=self.device)  # read by DFSPH only
 
@@ -243,11 +247,12 @@ class Wcsph(Scheme):
     def _pass_chain(cfg) -> tuple:
         """``(per_rates, evaluations, resum)`` of a step with solver settings ``cfg``: the passes over
         neighbours each rates evaluation chains (summation density and Adami walls before the rates pass), the
-        rates evaluations (symplectic: 2), and 1 when the step ends with the density of the new positions. The
+        rates evaluations (symplectic: 2), and the passes after the last evaluation (the wall guard, the density of the
+        new positions). The
         mDBC pass counts 3: a wall particle sums the fluid around its ghost node, up to two supports away."""
         summation = int(cfg.density_model == "summation")
         per_rates = 1 + int(cfg.boundary_model == "adami") + 3 * int(cfg.boundary_model == "mdbc") + summation
-        return per_rates, 2 if cfg.integrator == "symplectic" else 1, summation
+        return per_rates, 2 if cfg.integrator == "symplectic" else 1, summation + int(cfg.wall_guard)
 
     @staticmethod
     def refreshes_halfway(scene) -> bool:
@@ -316,6 +321,9 @@ class Wcsph(Scheme):
         with self.timer("forces"):
             self.rates(self.sorted.rec)
         self.integrator.advance(state_out)
+        if self.guard:
+            with self.timer("guard"):
+                self.hold_walls(state_out)
         if self.shifting:
             with self.timer("shift"):
                 self.shift(state_out)
@@ -390,6 +398,13 @@ class Wcsph(Scheme):
         if self.adami or self.mdbc:
             walls = kcorr.WALLS if self.adami else kcorr.MDBC
             kn.launch(walls, self.cells, self.reach, self.consts, rec, self._walls_in, self._walls_out, self.device)
+
+    def hold_walls(self, state_out: State):
+        """No penetration (``kernels.corrections.GUARD``): the new state's fluid particles kept off the wall
+        particles of the step's start."""
+        g_in, g_out = self._guard_in, self._guard_out
+        g_in.x, g_in.v = g_out.x, g_out.v = state_out.x, state_out.v
+        kn.launch(kcorr.GUARD, self.cells, self._no_reach, self.consts, self.sorted.rec, g_in, g_out, self.device)
 
     def shift(self, state_out: State):
         """Particle shifting of the new state, from the concentration gradient at the step's start."""
