@@ -33,6 +33,10 @@ probes:
   - {type: height, position: [0.992, 0.5, 0.0], name: H2}
   - {type: height, position: [1.488, 0.5, 0.0], name: H3}
   - {type: height, position: [2.638, 0.5, 0.0], name: H4}
+  - {type: height, position: [0.496, 0.5, 0.0], mode: wetted, name: H1_wetted}
+  - {type: height, position: [0.992, 0.5, 0.0], mode: wetted, name: H2_wetted}
+  - {type: height, position: [1.488, 0.5, 0.0], mode: wetted, name: H3_wetted}
+  - {type: height, position: [2.638, 0.5, 0.0], mode: wetted, name: H4_wetted}
   - {type: pressure, point: [0.8245, 0.5, 0.021], normal: [1.0, 0.0, 0.0], name: P1,
      filter: {type: moving_average, window: 0.005}}
   - {type: pressure, point: [0.8245, 0.5, 0.101], normal: [1.0, 0.0, 0.0], name: P3,

@@ -130,18 +130,32 @@ def test_probe_filters():
 def test_height_is_the_column_on_the_floor_not_a_splash():
     """A gauge above water 0.1 m deep with a blob of water floating above it (0.25-0.3 m, a splash): the
     height is the column's 0.1 m (within one dp), not the blob's top; a gauge over the dry floor under a
-    blob reads the floor."""
+    blob reads the floor. The wire gauge (``mode: wetted``) reads the wet length of its line: 0.1 + 0.05 m
+    over the water, 0.05 m under the blob alone (each within one dp: the fraction is 1/2 at a surface)."""
     blocks = [
         {"min": [0.0, 0.0], "max": [0.2, 0.1]},
         {"min": [0.05, 0.25], "max": [0.15, 0.3]},
         {"min": [0.3, 0.25], "max": [0.38, 0.3]},
     ]
-    sim = Simulation(
-        _tank([{"type": "height", "position": [0.1, 0.0]}, {"type": "height", "position": [0.34, 0.0]}], blocks),
-        device="cpu",
-    )
-    wet, dry = Probes(sim).sample()
+    gauges = [
+        {"type": "height", "position": [x, 0.0], "mode": mode} for mode in ("column", "wetted") for x in (0.1, 0.34)
+    ]
+    sim = Simulation(_tank(gauges, blocks), device="cpu")
+    wet, dry, wire_wet, wire_dry = Probes(sim).sample()
+    print(f"column {wet:.4f} {dry:.4f}, wetted {wire_wet:.4f} {wire_dry:.4f}")
     assert abs(wet - 0.1) < DP and dry == 0.0
+    assert abs(wire_wet - 0.15) < DP and abs(wire_dry - 0.05) < DP
+
+
+def test_wet_length_interpolates_each_crossing():
+    """The wet length of a sampled line (fraction linear between samples, wet where >= 1/2): samples 0.1 m apart
+    reading 1, 1, 0.75, 0.25, 0, 0.5, 1, 0 are wet over 0.2 + 0.05 (to the crossing at 0.25 of the third segment),
+    then from the 1/2 sample over 0.1 + 0.05 m: 0.4 m."""
+    from warp_sph.probes import wet_length
+
+    f = np.array([1.0, 1.0, 0.75, 0.25, 0.0, 0.5, 1.0, 0.0])
+    assert wet_length(f, 0.1) == pytest.approx(0.4, abs=1e-12)
+    assert wet_length(np.zeros(5), 0.1) == 0.0 and wet_length(np.ones(5), 0.1) == pytest.approx(0.4)
 
 
 def _walled_tank(dp, depth=0.4, width=0.4):

@@ -21,7 +21,10 @@ first):
                     most one kernel support above the floor and broken by no dry gap longer than one
                     support, where the fluid volume fraction sum_j V_j W(x - x_j) is at least 1/2 [m] (a
                     splash above the column is not the surface); sampled every dp/4 along the line, the
-                    1/2 crossing interpolated linearly between the samples either side
+                    1/2 crossing interpolated linearly between the samples either side (``mode: column``);
+                    or, with ``mode: wetted``, the floor's height plus the wet length of the whole line,
+                    integral of [f >= 1/2] dy with f linear between samples: what a resistance wire gauge
+                    reads, water in the air above the column included
     force           the force and moment the fluid exerts on a named boundary ``body``: the sum over its
                     particles b of the rates pass's fluid-wall pair forces seen from the wall,
                     F = sum_b sum_f m^2 (p_f/rho_f^2 + p_b/rho_b^2 + Pi_fb) grad_f W_fb [N], and
@@ -326,6 +329,8 @@ class Probes:
         floor = float(self._line_ys[0])
         first, count = self._lines[k]
         fraction, ys = sums[first : first + count, 0], self._line_ys
+        if self.specs[k].mode == "wetted":
+            return floor + wet_length(fraction, self._ds)
         wet = np.flatnonzero(fraction >= 0.5)
         # The column standing on the floor: its first wet point lies within one support of the floor (the
         # fraction is 1/2 at a wall face, less below it), and it goes on across dry gaps shorter than one
@@ -341,6 +346,18 @@ class Probes:
         # (linear between the two: the samples are dp/4 apart, a step of 2.5 % of a wave 10 dp high).
         f0, f1 = fraction[last], fraction[last + 1]
         return float(ys[last] + (ys[last + 1] - ys[last]) * (f0 - 0.5) / (f0 - f1))
+
+
+def wet_length(fraction: np.ndarray, ds: float) -> float:
+    """The length [m] of a line sampled every ``ds`` [m] along which the volume fraction, linear between samples,
+    is at least 1/2."""
+    f0, f1 = fraction[:-1] - 0.5, fraction[1:] - 0.5
+    both = (f0 >= 0.0) & (f1 >= 0.0)
+    cross = (f0 >= 0.0) != (f1 >= 0.0)
+    # Where a segment crosses 1/2, its wet part runs from the wet end to the crossing.
+    wet_end = np.where(f0 >= 0.0, f0, f1)
+    part = np.abs(wet_end[cross]) / np.abs(f0[cross] - f1[cross])
+    return float(ds * (np.count_nonzero(both) + part.sum()))
 
 
 class _Filter:

@@ -475,6 +475,13 @@ SCENE = Key(
                 },
                 "height": {
                     "position": Key("vector", "where: the up coordinate is ignored", unit="m"),
+                    "mode": Key(
+                        "choice",
+                        "column: the top of the water column standing on the floor; wetted: the floor plus the "
+                        "length of the vertical line that is wet (what a wire gauge reads), splashes included",
+                        choices=("column", "wetted"),
+                        default="column",
+                    ),
                     "name": Key("str", "column name (default: height_K)", default=""),
                 },
                 "force": {

@@ -303,6 +303,17 @@ def spheric2_metrics(probes_csv, dp):
         mae = float(np.mean(np.abs(h - exp[:, k + 1])))
         metrics.append((f"{gauge}: mean absolute height error over t <= 1.5 s [m]", mae, target))
         plots.append(("t [s]", f"{gauge} [m]", t, exp[:, k + 1], data[gauge], exp[:, 0]))
+        wetted = f"{gauge}_wetted"
+        if wetted in data.dtype.names:  # the wire gauge's reading (height probe, mode: wetted), for comparison
+            hw = np.interp(exp[:, 0], t, data[wetted])
+            rows += [(wetted, te, he, hs) for te, he, hs in zip(exp[:, 0], exp[:, k + 1], hw, strict=True)]
+            metrics.append(
+                (
+                    f"{wetted}: mean absolute height error over t <= 1.5 s [m]",
+                    float(np.mean(np.abs(hw - exp[:, k + 1]))),
+                    None,
+                )
+            )
     for k, gauge in ((2, "H3"), (1, "H2")):
         # The shipped record is subsampled in windows, so the experiment's arrival is only bracketed.
         wet = np.flatnonzero(exp[:, k + 1] > ARRIVAL_LEVEL)

@@ -247,12 +247,12 @@ class Wcsph(Scheme):
     def _pass_chain(cfg) -> tuple:
         """``(per_rates, evaluations, resum)`` of a step with solver settings ``cfg``: the passes over
         neighbours each rates evaluation chains (summation density and Adami walls before the rates pass), the
-        rates evaluations (symplectic: 2), and the passes after the last evaluation (the wall guard, the density of the
-        new positions). The
-        mDBC pass counts 3: a wall particle sums the fluid around its ghost node, up to two supports away."""
+        rates evaluations (symplectic: 2), and 1 when the step ends with the density of the new positions. The
+        mDBC pass counts 3: a wall particle sums the fluid around its ghost node, up to two supports away. The wall
+        guard counts none: it reads the wall particles' positions of the step's start, which every halo holds."""
         summation = int(cfg.density_model == "summation")
         per_rates = 1 + int(cfg.boundary_model == "adami") + 3 * int(cfg.boundary_model == "mdbc") + summation
-        return per_rates, 2 if cfg.integrator == "symplectic" else 1, summation + int(cfg.wall_guard)
+        return per_rates, 2 if cfg.integrator == "symplectic" else 1, summation
 
     @staticmethod
     def refreshes_halfway(scene) -> bool:
