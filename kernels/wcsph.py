@@ -59,6 +59,9 @@ wp.set_module_options({"enable_backward": False})
 # Indices into the check counters written by :func:`check_fluid`.
 CHECK_NONFINITE = wp.constant(0)
 CHECK_OUTSIDE = wp.constant(1)
+CHECK_COMPRESSED = wp.constant(2)
+# A fluid particle counts as compressed (``check_fluid``) where rho / rho0 - 1 exceeds this.
+COMPRESSION_LIMIT = wp.constant(0.03)
 
 
 # --- rates: continuity, momentum and the stable time step, one fused pass ------------------------------
@@ -457,10 +460,12 @@ def check_fluid(
     first_out: wp.array[int],
     speed2_out: wp.array[float],
 ):
-    """Counts fluid particles with a non-finite value or outside the domain; keeps the lowest id of each, and
-    the largest |v|^2 of the finite ones [m^2/s^2].
+    """Counts fluid particles with a non-finite value or outside the domain, keeping the lowest id of each, and
+    those compressed by more than COMPRESSION_LIMIT (rho / rho0 - 1); keeps the largest |v|^2 of the finite ones
+    [m^2/s^2].
 
-    ``first_out`` must hold n_fluid (no particle) before the launch, ``count_out`` and ``speed2_out`` zeros.
+    ``first_out`` (2,) must hold n_fluid (no particle) before the launch, ``count_out`` (3,) and ``speed2_out``
+    zeros.
     """
     i = wp.tid()
     pid = ids[i]
@@ -476,6 +481,8 @@ def check_fluid(
     if not owns(consts, xi):
         return  # a halo copy: its owner counts it
     wp.atomic_max(speed2_out, 0, wp.dot(vi, vi))
+    if rho[i] > consts.rho0 * (1.0 + COMPRESSION_LIMIT):
+        wp.atomic_add(count_out, CHECK_COMPRESSED, 1)
     if (
         xi[0] < consts.domain_min[0]
         or xi[1] < consts.domain_min[1]

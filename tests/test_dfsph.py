@@ -103,11 +103,11 @@ def test_still_tank_ci(device, tmp_path):
     sim, _rows, metrics, _plots = _run_validate("hydrostatic_2d", 20, device, tmp_path)
     print([(m[0], round(m[1], 6)) for m in metrics], sim.scheme.stats())
     value = {name: v for name, v, _target in metrics}
-    probes = [v for name, v in value.items() if name.startswith("pressure at y")]
+    probes = [v for name, v in value.items() if name.startswith("pressure at (")]
     assert len(probes) == 3 and max(probes) < 0.025
     assert value["max speed at 2 s / sqrt(g H)"] < 0.045
     assert value["kinetic energy per unit volume at 2 s / (rho0 g H)"] < 3.5e-5
-    assert value["fluid particles inside a wall at 2 s (faces x = 0, x = W, y = 0)"] == 0
+    assert value["fluid particles inside a wall at 2 s (the tank's faces, inside a box)"] == 0
     stats = sim.scheme.stats()
     assert stats["density_error"] <= sim.scene.solver.density_tolerance
     assert stats["mean_iterations"] < 18  # measured 10; Jacobi's sweeps alone 25, the unrelaxed sweep the cap (100)
@@ -123,10 +123,10 @@ def test_still_tank_at_the_case_resolution(device, tmp_path):
     sim, _rows, metrics, _plots = _run_validate("hydrostatic_2d", 40, device, tmp_path)
     value = {name: v for name, v, _target in metrics}
     print(value)
-    probes = [v for name, v in value.items() if name.startswith("pressure at y")]
+    probes = [v for name, v in value.items() if name.startswith("pressure at (")]
     assert len(probes) == 3 and max(probes) < 0.02
     assert value["kinetic energy per unit volume at 2 s / (rho0 g H)"] < 1.0e-5
-    assert value["fluid particles inside a wall at 2 s (faces x = 0, x = W, y = 0)"] == 0
+    assert value["fluid particles inside a wall at 2 s (the tank's faces, inside a box)"] == 0
     assert sim.scheme.stats()["mean_density_error"] <= sim.scene.solver.density_tolerance
 
 

@@ -234,13 +234,15 @@ def test_too_many_escaped_particles_stop_the_run(tmp_path):
     assert ET.parse(tmp_path / "out" / "tiny_cli" / "tiny_cli.pvd").getroot().findall("./Collection/DataSet")
 
 
-def test_mach_above_a_tenth_warns_once(tmp_path):
-    """A sound speed far too low for the flow (c0 = 2 m/s for a surge of about 1 m/s) warns once, naming the
-    key to change; the run.json records the largest Mach number seen."""
+def test_a_sound_speed_too_low_warns_once(tmp_path):
+    """A sound speed far too low for the flow (c0 = 2 m/s for a surge of about 1 m/s) compresses the fluid by far
+    more than 3 %: the run warns once, naming the key to change; the run.json records the largest Mach number
+    seen."""
     data = _set(TINY, "solver", dict(TINY["solver"], sound_speed=2.0))
     scene = tmp_path / "slow_sound.yaml"
     scene.write_text(yaml.safe_dump(_set(data, "output.formats", [])))
     r = run_cli(scene, "--device", "cpu", "--end-time", "0.1")
     assert r.stderr.count("warning: at t = ") == 1 and "solver.expected_max_speed" in r.stderr, r.stderr
+    assert "of the fluid is compressed by more than 3 %" in r.stderr
     info = json.loads((tmp_path / "out" / "tiny_cli" / "run.json").read_text())
     assert info["max_mach"] > 0.1

@@ -47,11 +47,11 @@ def test_hydrostatic_tank_ci(device, tmp_path):
     sim, _rows, metrics = _case("hydrostatic_2d", 20, device, tmp_path)
     print([(m[0], round(m[1], 4)) for m in metrics])
     value = {name: v for name, v, _target in metrics}
-    probes = [v for name, v in value.items() if name.startswith("pressure at y")]
+    probes = [v for name, v in value.items() if name.startswith("pressure at (")]
     assert len(probes) == 3 and max(probes) < 0.02  # |p - rho0 g (H - y)| / (rho0 g H)
     assert value["max speed at 2 s / sqrt(g H)"] < 0.05
     assert value["kinetic energy per unit volume at 2 s / (rho0 g H)"] < 1.0e-5
-    assert value["fluid particles inside a wall at 2 s (faces x = 0, x = W, y = 0)"] == 0
+    assert value["fluid particles inside a wall at 2 s (the tank's faces, inside a box)"] == 0
     x = sim.fluid()["position"]
     assert x[:, 0].min() > 0.0 and x[:, 0].max() < 0.4 and x[:, 1].min() > 0.0
 
@@ -100,7 +100,7 @@ def test_taylor_green_validation_and_convergence(tmp_path):
 def test_hydrostatic_tank_validation(tmp_path):
     """H/40 (the validation resolution): every probe within 2 % of rho0 g H (measured 1.2 %, 0.6 %, 0.2 %)."""
     _sim, _rows, metrics = _case("hydrostatic_2d", 40, "cpu", tmp_path)
-    probes = [v for name, v, _t in metrics if name.startswith("pressure at y")]
+    probes = [v for name, v, _t in metrics if name.startswith("pressure at (")]
     assert len(probes) == 3 and max(probes) < 0.02
 
 

@@ -462,15 +462,15 @@ class DistributedSimulation(Simulation):
 
     # --- checks --------------------------------------------------------------------------------------
     def _check_counts(self) -> tuple:
-        bad, first_bad, out, first_out, speed = self.scheme.check(self.state)
+        bad, first_bad, out, first_out, speed, compressed = self.scheme.check(self.state)
         big = self.n_fluid
-        counts = self._allreduce(np.array([bad, out], np.int64), "SUM")
+        counts = self._allreduce(np.array([bad, out, compressed], np.int64), "SUM")
         firsts = self._allreduce(
             np.array([first_bad if first_bad >= 0 else big, first_out if first_out >= 0 else big], np.int64), "MIN"
         )
         speed = self.comm.allreduce(speed, op=_op("MAX"))
         first = [int(f) if f < big else -1 for f in firsts]
-        return int(counts[0]), first[0], int(counts[1]), first[1], speed
+        return int(counts[0]), first[0], int(counts[1]), first[1], speed, int(counts[2])
 
     def _nonfinite_ids(self) -> list:
         return sorted(set(sum(self.comm.allgather(super()._nonfinite_ids()), [])))

@@ -15,6 +15,13 @@ from warp_sph.scene import Scene, SceneError, load_scene
 
 # Steps between two blow-up checks; frames are always checked before they are written.
 CHECK_INTERVAL = 25
+# A weakly compressible run warns once more than this fraction of its fluid is compressed by more than 3 %
+# (kernels.wcsph.COMPRESSION_LIMIT): the sound speed is too low for the flow. Measured on the 2D dam break at
+# a/20 (c0 = F x the surge 2 sqrt(2 g a), against F = 20): at F = 10 (auto, the fastest particle at Mach 0.10)
+# 99 % of the fluid within 0.8 % of rho0 and the front within 1.6 %; F = 5 (Mach 0.23) 1.8 % and 2.5 %; F = 3
+# (Mach 0.54) 4.2 % and 4.1 %; F = 2 (Mach 0.63) 8.5 % and 6.6 %. A splash faster than c0 / 10 alone compresses
+# nothing and moves nothing else, so the Mach number itself is not the test.
+COMPRESSED_FRACTION = 0.01
 
 
 def before(time: float, t: float) -> bool:
@@ -330,20 +337,23 @@ class Simulation:
     # --- checks --------------------------------------------------------------------------------------
     def check(self):
         """Stops the run on non-finite values; removes fluid particles that left the domain and stops only when
-        more than ``stop.escaped_fraction`` of the fluid has; warns once when the Mach number passes 0.1.
+        more than ``stop.escaped_fraction`` of the fluid has; warns once when the sound speed is too low for the
+        flow (``COMPRESSED_FRACTION``).
 
         Raises:
             SimulationError: saying when, where and the likely cause.
         """
-        bad, first_bad, out, _first_out, speed = self._check_counts()
+        bad, first_bad, out, _first_out, speed, compressed = self._check_counts()
         self.max_speed = max(self.max_speed, speed)
         # An incompressible scheme has no c0 to outrun.
-        if self.scheme.weakly_compressible and speed > 0.1 * self.model.c0 and not self._mach_warned:
+        fraction = compressed / max(self.n_fluid, 1)
+        if self.scheme.weakly_compressible and fraction > COMPRESSED_FRACTION and not self._mach_warned:
             self._mach_warned = True
             self._warn(
-                f"at t = {self.time:.6g} s the fastest fluid particle moves at {speed:.3g} m/s, Mach "
-                f"{speed / self.model.c0:.2f} > 0.1 for c0 = {self.model.c0:.3g} m/s: densities err by more than "
-                "1 % and walls may leak; raise solver.expected_max_speed (or solver.sound_speed)"
+                f"at t = {self.time:.6g} s {100 * fraction:.2g} % of the fluid is compressed by more than 3 % "
+                f"(the fastest particle moves at {speed:.3g} m/s, Mach {speed / self.model.c0:.2f} for c0 = "
+                f"{self.model.c0:.3g} m/s): the sound speed is too low for this flow, so its pressures and "
+                "motion err by several per cent; raise solver.expected_max_speed (or solver.sound_speed)"
             )
         if bad == 0 and out == 0:
             return

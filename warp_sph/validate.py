@@ -7,6 +7,9 @@ Cases and targets (the validation issue's):
     hydrostatic_2d  probes at y = H/4, H/2, 3H/4 within 2 % of rho0 g (H - y) (mean over the last 0.5 s of
                     2 s), kinetic energy per unit volume at 2 s below 1e-5 rho0 g H, no fluid particle
                     inside a wall; resolution = H / dp (default 40).
+    hydrostatic_corner_2d  the still tank with a step 0.1 m high in its bed (English et al. 2022): probes by the
+                    step's convex corner, its side, its top and its foot, and one away from the walls, each within
+                    1 % of rho0 g (H - y); the same energy and wall checks; resolution = H / dp (default 40).
     poiseuille_2d   Morris et al. (1997): profile L2 error < 1 % of v0 at steady state (t = 1 s), < 2 % at
                     t = 0.1 s and 0.2 s; resolution = L / dp (default 20).
     taylor_green_2d Re = 100 in a periodic unit box: decay rate of max|u| within 2 % of -8 pi^2 / Re over
@@ -139,11 +142,27 @@ def dam_break_2d(resolution, device, out):
 
 
 def hydrostatic_2d(resolution, device, out):
+    return _hydrostatic("hydrostatic_2d", resolution, device)
+
+
+def hydrostatic_corner_2d(resolution, device, out):
+    return _hydrostatic("hydrostatic_corner_2d", resolution, device)
+
+
+# Each still tank's pressure tolerance, and whether it is relative to rho0 g H (False) or to the probe's own
+# rho0 g (H - y) (True).
+HYDROSTATIC_TOLERANCE = {"hydrostatic_2d": (0.02, False), "hydrostatic_corner_2d": (0.01, True)}
+
+
+def _hydrostatic(name, resolution, device):
     from warp_sph.simulation import Simulation
 
-    scene = _scene("hydrostatic_2d")
+    scene = _scene(name)
     scene.particle_spacing = 0.4 / resolution
-    depth, width = scene.fluid_blocks[0].max[1], scene.fluid_blocks[0].max[0]
+    tank = next(b for b in scene.boundaries if b.type == "tank")
+    solids = [b for b in scene.boundaries if b.type == "box"]
+    depth, width = max(b.max[1] for b in scene.fluid_blocks), tank.max[0] - tank.min[0]
+    volume = width * depth - sum((b.max[0] - b.min[0]) * (b.max[1] - b.min[1]) for b in solids)
     gauges = [p for p in scene.probes if p.type == "pressure"]
     sim = Simulation(scene, device=device)
     # The mean over 1.5-2 s from a sample every 5 ms (every 50 ms before): a DFSPH step's pressure swings from step to
@@ -154,21 +173,31 @@ def hydrostatic_2d(resolution, device, out):
     ts, series = _probe_series(sim, times)
     late = ts >= 1.5 - 1e-9
     scale = 1000.0 * G * depth
+    tolerance, local = HYDROSTATIC_TOLERANCE[name]
     rows, metrics = [], []
     for gauge in gauges:
-        y = gauge.point[1]
+        x, y = gauge.point[0], gauge.point[1]
         ref = 1000.0 * G * (depth - y)
         mean = float(np.mean(series[gauge.name][late]))
         rows.append(("pressure", y, ref, mean))
-        metrics.append((f"pressure at y = {y:g} m (mean over 1.5-2 s) / rho0 g H", abs(mean - ref) / scale, 0.02))
+        against = "rho0 g (H - y)" if local else "rho0 g H"
+        metrics.append(
+            (
+                f"pressure at ({x:g}, {y:g}) m (mean over 1.5-2 s): error / {against}",
+                abs(mean - ref) / (ref if local else scale),
+                tolerance,
+            )
+        )
     metrics.append(("max speed at 2 s / sqrt(g H)", float(series["max_velocity"][-1]) / math.sqrt(G * depth), 0.05))
     # Kinetic energy per unit volume (the probe gives J per metre of depth) against rho0 g H.
-    ke = series["kinetic_energy"] / (width * depth) / scale
+    ke = series["kinetic_energy"] / volume / scale
     metrics.append(("kinetic energy per unit volume at 2 s / (rho0 g H)", float(ke[-1]), 1.0e-5))
     metrics.append(("peak kinetic energy per unit volume / (rho0 g H)", float(ke.max()), None))
     x = sim.fluid()["position"]
-    inside_walls = int(np.sum((x[:, 0] < 0.0) | (x[:, 0] > width) | (x[:, 1] < 0.0)))
-    metrics.append(("fluid particles inside a wall at 2 s (faces x = 0, x = W, y = 0)", inside_walls, 0))
+    inside = (x[:, 0] < tank.min[0]) | (x[:, 0] > tank.max[0]) | (x[:, 1] < tank.min[1])
+    for b in solids:
+        inside |= (x[:, 0] > b.min[0]) & (x[:, 0] < b.max[0]) & (x[:, 1] > b.min[1]) & (x[:, 1] < b.max[1])
+    metrics.append(("fluid particles inside a wall at 2 s (the tank's faces, inside a box)", int(inside.sum()), 0))
     plots = [("time [s]", "pressure [Pa]", ts, None, np.column_stack([series[g.name] for g in gauges]))]
     return sim, rows, metrics, plots
 
@@ -468,6 +497,7 @@ def wavemaker_2d(resolution, device, out):
 CASES = {
     "dam_break_2d": (dam_break_2d, 40),
     "hydrostatic_2d": (hydrostatic_2d, 40),
+    "hydrostatic_corner_2d": (hydrostatic_corner_2d, 40),
     "poiseuille_2d": (poiseuille_2d, 20),
     "taylor_green_2d": (taylor_green_2d, 50),
     "spheric2_3d": (spheric2_3d, 25),

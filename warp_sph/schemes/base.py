@@ -79,7 +79,7 @@ class Scheme(abc.ABC):
         consts: The device constants (:class:`~warp_sph.kernels.constants.SphConstants`).
         timer: The :class:`StageTimer` the stages report to (replace it to profile).
         weakly_compressible: Class attribute: True where the time step follows the sound speed c0 (the run
-            then warns past Mach 0.1).
+            then warns when its compression shows that c0 is too low).
         steps_taken: Steps since the start of the run (restored on resume).
         halfway: None, or a callable a step calls with its half-step records (``Records``) and their particle
             ids before evaluating them, where the scheme has a half step (a decomposed run refreshes its halo
@@ -111,7 +111,7 @@ class Scheme(abc.ABC):
         self.timer = StageTimer()
         self.steps_taken = 0
         self.halfway = None
-        self._check_count = wp.zeros(2, dtype=int, device=self.device)
+        self._check_count = wp.zeros(3, dtype=int, device=self.device)
         self._check_first = wp.zeros(2, dtype=int, device=self.device)
         self._check_speed2 = wp.zeros(1, dtype=float, device=self.device)
 
@@ -195,11 +195,12 @@ class Scheme(abc.ABC):
         return self._probe_pressure
 
     def check(self, state: State) -> tuple:
-        """Counts fluid particles that are non-finite or outside the domain.
+        """Counts fluid particles that are non-finite, outside the domain, or compressed.
 
         Returns:
-            ``(nonfinite, first_nonfinite, outside, first_outside, max_speed)``, first ids as original particle
-            indices (-1: none), max_speed the fastest finite fluid particle's speed [m/s].
+            ``(nonfinite, first_nonfinite, outside, first_outside, max_speed, compressed)``, first ids as original
+            particle indices (-1: none), max_speed the fastest finite fluid particle's speed [m/s], compressed the
+            number of fluid particles denser than rho0 by more than ``kernels.wcsph.COMPRESSION_LIMIT``.
         """
         self._check_count.zero_()
         self._check_speed2.zero_()
@@ -215,4 +216,11 @@ class Scheme(abc.ABC):
         f = self._check_first.numpy()
         first = [int(x) if x < self.n_fluid else -1 for x in f]
         speed = float(np.sqrt(self._check_speed2.numpy()[0]))
-        return int(c[kw.CHECK_NONFINITE]), first[0], int(c[kw.CHECK_OUTSIDE]), first[1], speed
+        return (
+            int(c[kw.CHECK_NONFINITE]),
+            first[0],
+            int(c[kw.CHECK_OUTSIDE]),
+            first[1],
+            speed,
+            int(c[kw.CHECK_COMPRESSED]),
+        )
