@@ -29,5 +29,6 @@ probes:
   - {type: pressure, point: [0.25, 0.12], name: p_step_top}     # 2 dp above the step's top
   - {type: pressure, point: [0.18, 0.02], name: p_foot}         # in the concave corner at the step's foot
   - {type: pressure, point: [0.1, 0.2], name: p_mid}            # in the water away from the walls
+  - {type: force, body: step}                                  # the water's push on the step
   - {type: max_velocity}
   - {type: kinetic_energy}

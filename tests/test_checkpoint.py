@@ -67,6 +67,43 @@ def test_resumed_run_equals_uninterrupted_run_bit_for_bit(tmp_path, solver):
     assert info["simulated_time"] == pytest.approx(0.06) and info["frames"] == 4
 
 
+def test_a_resumed_run_lists_every_frame_once_and_goes_on_checkpointing(tmp_path):
+    """Run to 0.06 s with a checkpoint every 2 frames (frames 0-3 on disk, checkpoint at frame 2), resume to
+    0.12 s: frames 3-6 are written again, every frame on disk is listed once and in order in the .pvd and the
+    USD stage, the probe series has one row per sample time, and checkpoints continue at frames 4 and 6."""
+    scene = _scene(tmp_path, probes=[{"type": "kinetic_energy"}])
+    out = tmp_path / "run"
+    assert _cli(scene, "--out", out, "--checkpoint-every", "2f").returncode == 0
+    r = _cli("--resume", out, "--end-time", 0.12)
+    assert r.returncode == 0, r.stderr
+    frames = _frames(out)
+    on_disk = sorted(p.name for p in out.glob("tiny_cli_[0-9]*.vtp"))
+    assert [f for _, f in frames] == on_disk == [f"tiny_cli_{k:06d}.vtp" for k in range(7)]
+    assert [t for t, _ in frames] == pytest.approx([0.02 * k for k in range(7)])
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(out / "tiny_cli.usda"))
+    assert stage.GetEndTimeCode() == 6.0
+    samples = UsdGeom.Points(stage.GetPrimAtPath("/World/Fluid")).GetPointsAttr().GetTimeSamples()
+    assert sorted(samples) == [float(k) for k in range(7)]
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == [f"checkpoint_{k:06d}.npz" for k in (2, 4, 6)]
+    t = [float(line.split(",")[0]) for line in (out / "probes.csv").read_text().splitlines()[1:]]
+    assert t == sorted(set(t)) and t[-1] == pytest.approx(0.12)
+
+
+def test_resuming_to_an_earlier_end_drops_the_frames_beyond_it(tmp_path):
+    """A run to 0.1 s (frames 0-5) resumed from its checkpoint at frame 3 (0.06 s) to 0.07 s keeps frames 0-3
+    and writes the final state as frame 4: frame 5 of the longer first run is left neither on disk nor in
+    either index."""
+    scene = _scene(tmp_path, time__end=0.1)
+    out = tmp_path / "run"
+    assert _cli(scene, "--out", out, "--checkpoint-every", "3f").returncode == 0
+    assert _cli("--resume", out, "--end-time", 0.07).returncode == 0
+    assert [t for t, _ in _frames(out)] == pytest.approx([0.0, 0.02, 0.04, 0.06, 0.07])
+    assert len(list(out.glob("tiny_cli_[0-9]*.vtp"))) == 5
+    assert len(list((out / "tiny_cli_frames").glob("fluid.*.usdc"))) == 5
+
+
 def test_cpu_runs_are_deterministic(tmp_path):
     scene = _scene(tmp_path, output__formats=["vtk"])
     for d in ("a", "b"):

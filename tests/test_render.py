@@ -45,10 +45,18 @@ def test_render_shows_fluid_colour_bar_and_motion(run_dir, mode, tmp_path, capsy
     assert a.shape == (200, 320, 3)
     background = np.all(a == 255, axis=-1)
     assert (~background).mean() > 0.02  # not blank
-    # The horizontal colour bar sits in the bottom fifth: viridis colours across a wide span of it.
-    bar = _viridis_like(a[160:])
-    cols = np.flatnonzero(bar.any(axis=0))
-    assert len(cols) > 0 and cols.max() - cols.min() > 100
+    if dims == 2:
+        # The vertical colour bar stands in the right strip (from 0.87 of the width), which the camera leaves
+        # free: viridis colours down a tall span of it, and none of the fluid's colour in the strip before it.
+        bar = _viridis_like(a[:, 278:])
+        rows = np.flatnonzero(bar.any(axis=1))
+        assert len(rows) > 0 and rows.max() - rows.min() > 100
+        assert not _viridis_like(a[:, 262:278]).any()
+    else:
+        # The horizontal colour bar sits in the bottom fifth: viridis colours across a wide span of it.
+        bar = _viridis_like(a[160:])
+        cols = np.flatnonzero(bar.any(axis=0))
+        assert len(cols) > 0 and cols.max() - cols.min() > 100
     # The column collapses between frames 0 and 2: the pictures differ.
     assert np.abs(a - b).sum(axis=-1).astype(bool).mean() > 0.001
 
@@ -101,6 +109,34 @@ def test_bad_render_arguments(run_dir, tmp_path, capsys, args, words):
     assert render_main([str(out), "--to", str(tmp_path), *args]) == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and words in err
+
+
+def test_obstacles_stand_out_from_the_tank_and_render_prints_nothing_of_vtk(tmp_path, capfd, monkeypatch):
+    """A box in the tank is drawn in its own colour (WALL_COLOURS[1]), not the tank's grey; VTK's messages (no
+    X server) stay off the terminal; a bare --movie name lands in the run's directory, not the current one."""
+    from tests.test_io import tiny_scene
+    from warp_sph.render import WALL_COLOURS
+
+    scene = tiny_scene(tmp_path)
+    scene.boundaries.append(
+        type(scene.boundaries[0])(
+            **dict(vars(scene.boundaries[0]), type="box", name="box", min=[0.12, 0.0], max=[0.16, 0.04], open_top=False)
+        )
+    )
+    sim = Simulation(scene, device="cpu")
+    out = tmp_path / "out"
+    writer = OutputWriter(out, ["vtk"], sim.run_info())
+    writer.write_frame(sim.time, sim.fluid())
+    writer.close(sim.summary())
+    monkeypatch.chdir(tmp_path)
+    capfd.readouterr()
+    assert render_main([str(out), "--to", str(tmp_path / "png"), "--size", "320x200", "--movie", "m.gif"]) == 0
+    err = capfd.readouterr().err
+    assert err == "", err
+    assert (out / "m.gif").exists() and not (tmp_path / "m.gif").exists()
+    img = _pixels(tmp_path / "png" / "tiny_000000.png")
+    brown = np.array([int(WALL_COLOURS[1][i : i + 2], 16) for i in (1, 3, 5)])
+    assert (np.abs(img - brown).sum(axis=-1) < 60).sum() > 20
 
 
 def test_render_without_series_is_refused(tmp_path, capsys):

@@ -115,13 +115,16 @@ def test_poiseuille_finer_resolution(tmp_path):
 
 @pytest.mark.slow
 def test_dam_break_validation_resolution(tmp_path):
-    """a/40 against Martin & Moyce (1952). The issue's 5 % front target is not met: the simulated front
-    leads the experiment by up to about 18 % around T = 1.2 (the measured surge is delayed by the gate's
-    release, which the scene does not model), and the lead falls to about 9 % by T = 3. Asserted: the lead
-    stays below 25 %, the front speed dZ/dT over 1.4 <= T <= 3 within 5 % of the experiment's, and the
-    residual height within 5 % for tau <= 1.85 (measured 3.2 %; with c0 = 10 x the surge speed the column
-    then drains more slowly than the experiment's: 6.9 % high at tau = 2)."""
+    """a/40, validate's default: the front within 3 % of Koshizuka & Oka's MPS front for 0.3 < T <= 3 (measured
+    2.2 %) and the residual column within 5 % of Martin & Moyce's for tau <= 1.85 (measured 3.2 %), both
+    validate's targets. Against the experiment's front the simulated one leads by up to about 18 % around
+    T = 1.2 (the measured surge is delayed by the gate's release, which the scene does not model), and the lead
+    falls to about 9 % by T = 3. Asserted too: the lead stays below 25 % and the front speed dZ/dT over
+    1.4 <= T <= 3 within 5 % of the experiment's (with c0 = 10 x the surge speed the column drains more slowly
+    than the experiment's after tau = 1.85: 6.9 % high at tau = 2)."""
     _sim, rows, metrics = _case("dam_break_2d", 40, "cpu", tmp_path)
+    judged = [(name, value, target) for name, value, target in metrics if target is not None]
+    assert len(judged) == 2 and all(value <= target for _name, value, target in judged), judged
     front = np.array([r[1:] for r in rows if r[0] == "front"], dtype=float)
     height = np.array([r[1:] for r in rows if r[0] == "height"], dtype=float)
     rel = (front[:, 2] - front[:, 1]) / front[:, 1]

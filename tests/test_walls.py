@@ -231,3 +231,59 @@ def test_a_jet_at_mach_0_1_stays_off_the_wall(boundary_model, device, tmp_path):
     print(f"{boundary_model}: closest {closest / dp:.3f} dp, x_min {x_min / dp:.3f} dp")
     assert len(sim.escaped) == 0 and len(sim.fluid()["position"]) == n0
     assert x_min > 0.0 and closest > contact_distance(2, dp) * (1.0 - 1e-4)
+
+
+def test_still_tank_with_a_sharp_corner_with_mdbc_walls():
+    """``scenes/hydrostatic_corner_2d.yaml`` at H/20 (dp = 0.02 m, h = 2 dp, mDBC walls): still water 0.4 m deep over a
+    bed with a step 0.1 m high (English et al. 2022), its wall particles started at rho0 (not at their depth's
+    density), so the walls' support comes from mDBC alone. Over 1.5-2 s the probes by the step's convex corner, its
+    side, its top and its foot and one in open water read rho0 g (H - y) within 4 % (measured 0.5-2.1 %: the bulk's
+    own excess, 1.5 % in the open water, the same at H/40 and H/80 and with Adami or dynamic walls), the water stays
+    still (the fastest particle below 1.5 % of sqrt(g H), measured 0.7 %) and no fluid particle is inside the tank's
+    walls or the step. Without the mDBC pass the walls stay at rho0 and the water leaks out at the tank's corner at
+    0.19 s."""
+    from warp_sph.probes import Probes
+    from warp_sph.references import scene_file
+
+    scene = load_scene(scene_file("hydrostatic_corner_2d"))
+    scene.particle_spacing = 0.02
+    sim = Simulation(scene, device="cpu")
+    m = sim.model
+    rho = m.rho.astype(np.float64).copy()
+    rho[m.n_fluid :] = RHO0
+    sim.state.upload(m.x.astype(np.float64), np.zeros((m.n, 3)), rho)
+    probes = Probes(sim)
+    samples = []
+    for t in np.arange(0.05, 2.0 + 1e-9, 0.05):
+        sim.advance_to(t)
+        if t >= 1.5 - 1e-9:
+            samples.append(probes.sample())
+    value = dict(zip(probes.names, np.mean(samples, axis=0), strict=True))
+    errors = [abs(value[p.name] / (RHO0 * G * (0.4 - p.point[1])) - 1.0) for p in scene.probes if p.type == "pressure"]
+    print(", ".join(f"{e:.4f}" for e in errors), f"speed {value['max_velocity'] / np.sqrt(G * 0.4):.4f}")
+    assert len(errors) == 5 and max(errors) < 0.04
+    assert value["max_velocity"] < 0.015 * np.sqrt(G * 0.4)
+    x = sim.fluid()["position"]
+    assert np.all((x[:, 0] > 0.0) & (x[:, 0] < 0.4) & (x[:, 1] > 0.0))
+    assert not np.any((x[:, 0] > 0.2) & (x[:, 1] < 0.1))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("boundary_model", ["dynamic", "adami", "mdbc"])
+def test_a_surge_thrown_against_the_lid_stays_in_the_tank(boundary_model, capsys):
+    """``scenes/dam_break_lid_2d.yaml`` (dp = 5 mm, 1 s): the surge of a 0.2 m column meets a step 0.05 m high and
+    is thrown against the closed tank's lid, then falls back. With each wall model no fluid particle leaves the
+    tank (measured 0 with each; mDBC without the wall guard lost its first particle through the right wall at
+    0.42 s and stopped at 0.56 s). At the scene's own walls (dynamic) the run does not warn about its sound speed;
+    with Adami walls the slam against the lid compresses 1.1 % of the fluid by more than 3 % at 0.63 s, and the
+    warning says so."""
+    from tests.conftest import SCENES
+
+    scene = load_scene(SCENES / "dam_break_lid_2d.yaml")
+    scene_default = scene.solver.boundary_model
+    scene.solver.boundary_model = boundary_model
+    sim = Simulation(scene, device="cpu")
+    sim.advance_to(1.0)
+    assert len(sim.escaped) == 0 and sim.n_fluid == len(sim.fluid()["position"])
+    if boundary_model == scene_default:
+        assert "warning" not in capsys.readouterr().err

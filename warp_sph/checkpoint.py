@@ -31,6 +31,7 @@ def save(sim, directory, frame: int) -> pathlib.Path | None:
         "steps": int(sim.steps),
         "wall_time": float(sim.wall_time),
         "max_speed": float(sim.max_speed),
+        "checkpoint_every": sim.checkpoint_every,  # frames; a resumed run goes on checkpointing as often
     }
     arrays, meta["n_active"] = sim.checkpoint_arrays()  # a decomposed run gathers every rank's particles
     if not sim.is_root:

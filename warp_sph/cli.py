@@ -195,7 +195,9 @@ def run(scene, args) -> int:
         scene.time.end = float(args.end_time)
     formats = parse_formats(args.format) if args.format else scene.output.formats
     out_dir = resolve_directory(scene, args.resume or args.out)
-    every = _checkpoint_frames(args.checkpoint_every, scene.output.fps) if args.checkpoint_every else None
+    if args.checkpoint_every:
+        sim.checkpoint_every = _checkpoint_frames(args.checkpoint_every, scene.output.fps)
+    every = sim.checkpoint_every  # a resumed run keeps its first run's interval unless given one
     if sim.scheme.weakly_compressible:
         stepping = f"c0 = {sim.model.c0:.4g} m/s, first dt = {sim.dt:.3g} s"
         reason = sim.model.c0_reason

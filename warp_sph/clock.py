@@ -26,7 +26,7 @@ import warnings
 import numpy as np
 import warp as wp
 
-from warp_sph.simulation import before, step_towards
+from warp_sph.timeline import before, step_towards
 
 
 class DeviceClock:

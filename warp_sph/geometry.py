@@ -10,11 +10,10 @@ the particles of the ``box`` primitive of the same bounds, and a fill meets a bo
 import math
 import pathlib
 import time
-import warnings
 
 import numpy as np
 
-from warp_sph.scene import SceneError
+from warp_sph.errors import SceneError
 
 MESH_SUFFIXES = (".stl", ".obj", ".ply", ".vtk", ".vtp")
 USD_SUFFIXES = (".usd", ".usda", ".usdc")
@@ -68,10 +67,10 @@ def _read_triangles(path: pathlib.Path, prim: str, key: str, source: str):
         )
     import pyvista as pv
 
+    from warp_sph.io.quiet import quiet_vtk
+
     try:
-        # VTK's own error printout and pyvista's warning: the scene error below says it in one line.
-        with pv.vtk_verbosity("off"), warnings.catch_warnings():
-            warnings.simplefilter("ignore")
+        with quiet_vtk():  # VTK's own error printout: the scene error below says it in one line
             mesh = pv.read(str(path))
         surface = mesh.extract_surface() if not isinstance(mesh, pv.PolyData) else mesh
         surface = surface.triangulate()

@@ -10,7 +10,7 @@ import pathlib
 
 import numpy as np
 
-from warp_sph.scene import SceneError
+from warp_sph.errors import SceneError
 
 
 def read_table(sec, key: str, scene) -> np.ndarray:

@@ -5,7 +5,7 @@ import os
 import sys
 import traceback
 
-from warp_sph.scene import SceneError
+from warp_sph.errors import SceneError
 
 _SIZE_VARIABLES = ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "MV2_COMM_WORLD_SIZE", "SLURM_NTASKS")
 

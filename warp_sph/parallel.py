@@ -47,8 +47,8 @@ import numpy as np
 import warp as wp
 
 from warp_sph import registry
+from warp_sph.errors import SceneError
 from warp_sph.mpi import _op, world
-from warp_sph.scene import SceneError
 from warp_sph.schemes.base import reach
 from warp_sph.simulation import Simulation
 from warp_sph.slabs import HALO_MARGIN, cut_axis, decompose

@@ -387,6 +387,11 @@ class _Filter:
         return float(self.state)
 
 
+def before_or_at(t: float, time: float) -> bool:
+    """Whether a sample at ``t`` [s] was taken by the time ``time`` [s] (to the CSV's nine digits)."""
+    return t <= time + 1e-9 * max(1.0, abs(time))
+
+
 class ProbeWriter:
     """Streams probe samples to ``DIR/probes.csv`` (one line per sample, flushed). A probe with a ``filter``
     writes its filtered value under its name and the raw one under ``NAME_raw``."""
@@ -409,6 +414,10 @@ class ProbeWriter:
         if not sim.is_root:
             return  # only rank 0 of a decomposed run writes
         mode = "a" if resume and self.path.exists() else "w"
+        if mode == "a":  # drop the samples of the run beyond the checkpoint: they are taken again
+            lines = self.path.read_text(encoding="utf-8").splitlines(keepends=True)
+            kept = lines[:1] + [ln for ln in lines[1:] if before_or_at(float(ln.split(",", 1)[0]), sim.time)]
+            self.path.write_text("".join(kept), encoding="utf-8")
         self._file = open(self.path, mode, encoding="utf-8")  # noqa: SIM115 - kept open for the whole run
         if mode == "w":
             self._file.write(self.header + "\n")

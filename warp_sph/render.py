@@ -19,8 +19,16 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+from warp_sph.io.quiet import quiet_vtk
+
 UNITS = {"speed": "speed [m/s]", "pressure": "pressure [Pa]", "density": "density [kg/m^3]"}
 BACKGROUND = "white"
+# The tank (the first boundary) and then each further boundary, in turn.
+WALL_COLOURS = ("#b0b0b0", "#8c564b", "#d62728", "#9467bd", "#e377c2", "#17becf")
+# A 2D image's colour bar: vertical, in the strip at the right that the 2D camera leaves free.
+BAR_2D = {"vertical": True, "position_x": 0.87, "position_y": 0.15, "width": 0.06, "height": 0.7}
+# The fraction of a 2D image's width the scene may fill (the rest holds the colour bar).
+SCENE_WIDTH_2D = 0.82
 
 
 class RenderError(ValueError):
@@ -214,7 +222,8 @@ def render(
     Args:
         directory: A run's output directory (with a ``.pvd`` series).
         to: Directory for the PNG files (default ``DIRECTORY/render``).
-        movie: Optional ``.gif`` or ``.mp4`` path assembled from the PNGs.
+        movie: Optional ``.gif`` or ``.mp4`` assembled from the PNGs: a bare file name goes into ``directory``
+            (beside the run), a path is taken as given.
         color_by: ``speed``, ``pressure`` or ``density``.
         camera: ``iso``, ``side``, ``top`` or a view direction (3-vector).
         size: Image size in pixels (width, height).
@@ -254,49 +263,76 @@ def render(
     moving = isinstance(boundary_path, list)
     boundary = _cut(load_mesh(pv, boundary_path), cut) if boundary_path and not moving else None
     paths = []
-    for count, k in enumerate(picks, 1):
-        time, _ = series[k]
-        mesh = meshes[k]
-        if moving:
-            boundary = _cut(load_mesh(pv, boundary_path[k]), cut)
-        plotter = pv.Plotter(off_screen=True, window_size=list(size))
-        plotter.set_background(BACKGROUND)
-        if boundary is not None:
-            plotter.add_mesh(boundary, color="gray", opacity=0.25, point_size=2, render_points_as_spheres=False)
-        bar = {"title": UNITS[color_by], "color": "black", "vertical": False, "fmt": "%.3g"}
-        if surface:
-            surf = _surface(pv, mesh, values[k], dims, dp, info["kernel"], float(info["smoothing_length"]))
-            plotter.add_mesh(surf, scalars="value", clim=clim, cmap="viridis", scalar_bar_args=bar, smooth_shading=True)
-        else:
-            mesh[UNITS[color_by]] = values[k]
-            plotter.add_mesh(
-                mesh,
-                scalars=UNITS[color_by],
-                clim=clim,
-                cmap="viridis",
-                point_size=max(2, size[1] // 180),
-                render_points_as_spheres=True,
-                scalar_bar_args=bar,
-            )
-        plotter.add_text(f"{name}   t = {time:.4f} s", position="upper_left", font_size=12, color="black")
-        _set_camera(plotter, camera, dims)
-        path = out / f"{name}_{k:06d}.png"
-        plotter.screenshot(str(path))
-        plotter.close()
-        paths.append(path)
-        if progress:
-            done = int(30 * count / len(picks))
-            print(
-                f"\rrendering [{'#' * done}{'.' * (30 - done)}] {count}/{len(picks)} frames",
-                end="",
-                file=stream,
-                flush=True,
-            )
+    with quiet_vtk():  # no "bad X server connection" from VTK where there is no display
+        for count, k in enumerate(picks, 1):
+            time, _ = series[k]
+            mesh = meshes[k]
+            if moving:
+                boundary = _cut(load_mesh(pv, boundary_path[k]), cut)
+            plotter = pv.Plotter(off_screen=True, window_size=list(size))
+            plotter.set_background(BACKGROUND)
+            if boundary is not None:
+                _add_walls(plotter, boundary)
+            bar = {"title": UNITS[color_by], "color": "black", "fmt": "%.3g"}
+            # In 2D the camera leaves the image's right edge free for a vertical bar (_set_camera); in 3D it sits
+            # below the scene, as pyvista places it.
+            bar.update(BAR_2D if dims == 2 else {"vertical": False})
+            if surface:
+                surf = _surface(pv, mesh, values[k], dims, dp, info["kernel"], float(info["smoothing_length"]))
+                plotter.add_mesh(
+                    surf, scalars="value", clim=clim, cmap="viridis", scalar_bar_args=bar, smooth_shading=True
+                )
+            else:
+                mesh[UNITS[color_by]] = values[k]
+                plotter.add_mesh(
+                    mesh,
+                    scalars=UNITS[color_by],
+                    clim=clim,
+                    cmap="viridis",
+                    point_size=max(2, size[1] // 180),
+                    render_points_as_spheres=True,
+                    scalar_bar_args=bar,
+                )
+            plotter.add_text(f"{name}   t = {time:.4f} s", position="upper_left", font_size=12, color="black")
+            _set_camera(plotter, camera, dims)
+            path = out / f"{name}_{k:06d}.png"
+            plotter.screenshot(str(path))
+            plotter.close()
+            paths.append(path)
+            if progress:
+                done = int(30 * count / len(picks))
+                print(
+                    f"\rrendering [{'#' * done}{'.' * (30 - done)}] {count}/{len(picks)} frames",
+                    end="",
+                    file=stream,
+                    flush=True,
+                )
     if progress:
         print(file=stream)
     if movie is not None:
-        write_movie(paths, movie, fps=float(info.get("fps", 0)) or 25.0)
+        write_movie(paths, movie_path(directory, movie), fps=float(info.get("fps", 0)) or 25.0)
     return paths
+
+
+def movie_path(directory, movie) -> pathlib.Path:
+    """Where ``--movie`` goes: a bare file name beside the run (in its output directory), a path as given."""
+    movie = pathlib.Path(movie)
+    return pathlib.Path(directory) / movie if movie.parent == pathlib.Path(".") else movie
+
+
+def _add_walls(plotter, walls):
+    """Draws the boundary particles: the first boundary (the tank, in most scenes) in light grey, each other
+    one (obstacles, paddles, meshes) in a colour of its own, so that an obstacle stands out from the tank."""
+    if "body" not in walls.point_data:  # a USD stage: points only
+        plotter.add_mesh(walls, color=WALL_COLOURS[0], opacity=0.3, point_size=2, render_points_as_spheres=False)
+        return
+    body = np.asarray(walls["body"])
+    for b in np.unique(body):
+        part = walls.extract_points(body == b, adjacent_cells=False, include_cells=False)
+        colour = WALL_COLOURS[0] if b == 0 else WALL_COLOURS[1 + (int(b) - 1) % (len(WALL_COLOURS) - 1)]
+        plotter.add_mesh(
+            part, color=colour, opacity=0.3 if b == 0 else 1.0, point_size=2, render_points_as_spheres=False
+        )
 
 
 def _cut(mesh, cut):
@@ -326,7 +362,15 @@ def _set_camera(plotter, camera, dims):
         plotter.reset_camera()
         x0, x1, y0, y1, _z0, _z1 = plotter.bounds
         width, height = plotter.window_size
-        plotter.camera.parallel_scale = 0.55 * max(y1 - y0, (x1 - x0) * height / width)
+        scale = 0.55 * max(y1 - y0, (x1 - x0) / SCENE_WIDTH_2D * height / width)
+        plotter.camera.parallel_scale = scale
+        # Shift the view so that the scene fills the left SCENE_WIDTH_2D of the image.
+        view_width = 2.0 * scale * width / height
+        shift = (0.5 - 0.5 * SCENE_WIDTH_2D) * view_width
+        fx, fy, fz = plotter.camera.focal_point
+        px, py, pz = plotter.camera.position
+        plotter.camera.focal_point = (fx + shift, fy, fz)
+        plotter.camera.position = (px + shift, py, pz)
         return
     if isinstance(camera, str):
         {"iso": plotter.view_isometric, "side": plotter.view_xz, "top": plotter.view_xy}[camera]()
@@ -357,7 +401,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m warp_sph render", description="Render a run's frames to PNG.")
     p.add_argument("directory", help="output directory of a run (with a .pvd series)")
     p.add_argument("--to", help="directory for the PNG files (default: DIRECTORY/render)")
-    p.add_argument("--movie", help="also assemble a .gif or .mp4")
+    p.add_argument("--movie", help="also assemble a .gif or .mp4 (a bare file name goes into DIRECTORY)")
     p.add_argument("--color-by", default="speed", help="speed, pressure or density")
     p.add_argument("--camera", default="iso", help="iso, side, top or a view direction x,y,z")
     p.add_argument("--size", default="1280x720", help="image size WIDTHxHEIGHT [pixels]")
@@ -384,5 +428,6 @@ def main(argv=None) -> int:
     except RenderError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    print(f"{len(paths)} frame(s) rendered to {paths[0].parent}" + (f"; movie {args.movie}" if args.movie else ""))
+    movie = f"; movie {movie_path(args.directory, args.movie)}" if args.movie else ""
+    print(f"{len(paths)} frame(s) rendered to {paths[0].parent}{movie}")
     return 0

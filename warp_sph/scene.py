@@ -13,18 +13,9 @@ from types import SimpleNamespace
 import numpy as np
 import yaml
 
+from warp_sph.errors import SceneError
 from warp_sph.schema import REQUIRED, SCENE, Key
 from warp_sph.smoothing import KERNELS
-
-
-class SceneError(ValueError):
-    """An invalid scene. ``str(err)`` is one line: ``source: key.path: problem``."""
-
-    def __init__(self, path: str, problem: str, source: str = "scene"):
-        self.key_path = path
-        self.problem = problem
-        self.source = source
-        super().__init__(f"{source}: {path}: {problem}" if path else f"{source}: {problem}")
 
 
 class Section(SimpleNamespace):

@@ -11,7 +11,9 @@ import warp as wp
 
 from warp_sph import registry
 from warp_sph.builder import build, check_size
-from warp_sph.scene import Scene, SceneError, load_scene
+from warp_sph.errors import SceneError, SimulationError
+from warp_sph.scene import Scene, load_scene
+from warp_sph.timeline import before, step_towards
 
 # Steps between two blow-up checks; frames are always checked before they are written.
 CHECK_INTERVAL = 25
@@ -22,25 +24,6 @@ CHECK_INTERVAL = 25
 # (Mach 0.54) 4.2 % and 4.1 %; F = 2 (Mach 0.63) 8.5 % and 6.6 %. A splash faster than c0 / 10 alone compresses
 # nothing and moves nothing else, so the Mach number itself is not the test.
 COMPRESSED_FRACTION = 0.01
-
-
-def before(time: float, t: float) -> bool:
-    """Whether ``time`` [s] is still short of ``t`` [s] (a relative tolerance, so float round-off never leaves a
-    sliver step)."""
-    return time < t * (1.0 - 1e-12) - 1e-15
-
-
-def step_towards(time: float, dt: float, t: float) -> float:
-    """The step [s] from ``time`` towards ``t`` with stable step ``dt``: dt, shortened to land on ``t``; a
-    remainder a little over one step is split evenly, to avoid a tiny last step. The device clock evaluates the
-    same expression (``kernels.clock.step_to``)."""
-    remaining = t - time
-    limit = remaining if remaining <= dt else min(dt, max(0.5 * remaining, remaining - dt))
-    return min(dt, limit)
-
-
-class SimulationError(RuntimeError):
-    """The run became unphysical (non-finite values, fluid leaving the domain, a collapsing time step)."""
 
 
 def init_warp(verbose: bool = False):
@@ -124,6 +107,7 @@ class Simulation:
         self.device_clock = self.device.is_cuda
         self._clock = None
         self.resumed_frame = None
+        self.checkpoint_every = None  # frames between the checkpoints a driver writes (kept in each checkpoint)
         self.escaped = []  # (time, id, x, v, rho) of each fluid particle removed for leaving the domain
         self.max_speed = 0.0  # fastest fluid speed seen by the checks [m/s]
         self._mach_warned = False
@@ -145,6 +129,7 @@ class Simulation:
         sim.scheme.steps_taken = sim.steps
         sim.wall_time = float(meta["wall_time"])
         sim.resumed_frame = int(meta["frame"])
+        sim.checkpoint_every = meta.get("checkpoint_every")
         sim.max_speed = float(meta.get("max_speed", 0.0))
         sim.escaped = [tuple(row) for row in arrays.get("escaped", np.zeros((0, 0))).tolist()]
         sim._restore(arrays, int(meta.get("n_active", sim.model.n)))
@@ -470,8 +455,14 @@ class Simulation:
         return self._arrays(fluid=True)
 
     def boundary(self) -> dict:
-        """Boundary particles as NumPy arrays (same keys as :meth:`fluid`)."""
-        return self._arrays(fluid=False)
+        """Boundary particles as NumPy arrays: the keys of :meth:`fluid` and ``body``, the index of the boundary
+        (in the scene's ``boundaries`` order) each particle belongs to (None on ranks other than 0)."""
+        walls = self._arrays(fluid=False)
+        if walls is not None:
+            first = np.array([start for start, _end in self.model.bodies.values()], dtype=np.int64)
+            ids = self.n_fluid + np.arange(len(walls["density"]))  # boundary ids in order: never removed
+            walls["body"] = (np.searchsorted(first, ids, side="right") - 1).astype(np.int32)
+        return walls
 
     def _arrays(self, fluid: bool):
         # The scheme keeps particles sorted by cell; put them back in their original order (this also copies,

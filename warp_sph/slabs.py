@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from warp_sph.scene import SceneError
+from warp_sph.errors import SceneError
 from warp_sph.schemes.base import reach
 
 BOUNDARY_WEIGHT = 0.15  # a boundary particle's cost over a fluid one's: 0.13 fitted on dam_break_3d, 2 CPU ranks

@@ -59,7 +59,9 @@ class UsdStage:
         up_axis: 1 for Y-up, 2 for Z-up.
         width: Point width [m] (the particle spacing).
         speed_scale: Speed shown as the top colour of displayColor [m/s].
-        resume: Keep the frame layers already written (the root is rewritten either way).
+        keep: Continuing a run: the last frame already written to keep; later frame layers (those of the run
+            beyond the checkpoint it resumes from) are removed, as the VTK series drops them, so both list the same
+            frames. None starts afresh (the root is rewritten either way).
     """
 
     def __init__(
@@ -70,7 +72,7 @@ class UsdStage:
         up_axis: int,
         width: float,
         speed_scale: float = 1.0,
-        resume: bool = False,
+        keep: int | None = None,
     ):
         from pxr import Sdf, Usd, UsdGeom, Vt  # imported here so runs without USD output never load pxr
 
@@ -83,9 +85,11 @@ class UsdStage:
         self.width = float(width)
         self.speed_scale = float(speed_scale)
         self.last = -1
-        if resume:
-            done = sorted(self.frames_dir.glob("fluid.*.usdc"))
-            self.last = int(done[-1].name.split(".")[1]) if done else -1
+        if keep is not None:
+            for layer in [*self.frames_dir.glob("fluid.*.usdc"), *self.frames_dir.glob("walls.*.usdc")]:
+                if int(layer.name.split(".")[1]) > keep:
+                    layer.unlink()
+            self.last = keep
         self._write_manifest()
         stage = Usd.Stage.CreateInMemory()
         stage.SetTimeCodesPerSecond(float(fps))
@@ -209,7 +213,13 @@ class UsdExporter(Exporter):
         super().__init__(directory, info)
         up = 2 if info.up_axis == 2 else 1
         self.stage = UsdStage(
-            self.directory, info.name, info.fps, up, info.dp, speed_scale=info.speed_scale, resume=info.resume
+            self.directory,
+            info.name,
+            info.fps,
+            up,
+            info.dp,
+            speed_scale=info.speed_scale,
+            keep=info.first_frame - 1 if info.resume else None,
         )
         self.stage.write_boundary(info.boundary["position"])
 

@@ -6,6 +6,7 @@ glyph filter. Point arrays: ``velocity`` [m/s] (3 components, z = 0 in 2D), ``de
 """
 
 import pathlib
+import re
 import zlib
 from xml.sax.saxutils import quoteattr
 
@@ -105,9 +106,14 @@ class VtkSeries:
         self.pvd_path = self.directory / f"{name}.pvd"
 
     def resume(self, last_frame: int):
-        """Takes over an existing ``.pvd`` index, keeping the frames up to ``last_frame``."""
+        """Takes over an existing ``.pvd`` index, keeping the frames up to ``last_frame``; later frames (of the
+        run beyond the checkpoint it resumes from) are removed, so that the index lists every frame on disk."""
         import xml.etree.ElementTree as ET
 
+        for old in self.directory.glob(f"{self.name}_*.vtp"):
+            index = re.fullmatch(rf"{re.escape(self.name)}_(\d+)", old.stem)
+            if index and int(index.group(1)) > last_frame:
+                old.unlink()
         if not self.pvd_path.exists():
             return
         for ds in ET.parse(self.pvd_path).getroot().findall("./Collection/DataSet"):
