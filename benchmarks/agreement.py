@@ -8,7 +8,7 @@ compares fluid positions and velocities. fp32 sums taken in another order differ
 expected agreement is far inside 1e-3 dp and 1e-3 sqrt(g H) (the bounds of tests/test_physics.py's
 test_cpu_and_gpu_agree, which runs when one process sees both devices).
 
-A shipped scene, stepped a fixed number of times (issue 13 asks this of the wave maker and the mixer):
+A shipped scene, stepped a fixed number of times (the wave maker and the mixer):
 
     python benchmarks/agreement.py --scene scenes/mixer_3d.yaml --steps 100 --save-meshes meshes.npz   # here
     python benchmarks/agreement.py --scene scenes/mixer_3d.yaml --steps 100 --meshes meshes.npz \

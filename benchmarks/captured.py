@@ -5,7 +5,7 @@ bit for bit equal; asserts nothing.
 
     python benchmarks/captured.py [--device cuda:0] [--scenes dam_break_2d dam_break_3d] [--frames 10 --fps 100]
 
-The issue's reference point: on an H100 the host read of dt costs about 0.06 ms per step, which matters most
+The reference point: on an H100 the host read of dt costs about 0.06 ms per step, which matters most
 where a step is short (small or 2D scenes).
 """
 

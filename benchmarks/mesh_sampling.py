@@ -3,8 +3,8 @@
     python benchmarks/mesh_sampling.py [--triangles 1e6] [--particles 1e6] [--device cpu]
 
 Prints the time to read the mesh (pyvista) and validate the scene, and to build its particles (Warp's
-winding-number queries on the device, the lattice and the wall-clash search on the host). Target (the mesh
-issue): under 30 s on the CPU for 10^6 triangles and 10^6 particles.
+winding-number queries on the device, the lattice and the wall-clash search on the host). Target: under
+30 s on the CPU for 10^6 triangles and 10^6 particles.
 """
 
 import argparse

@@ -11,7 +11,7 @@ share of the step spent exchanging, and the load imbalance (slowest rank's compu
 the CPU it also starts R independent one-rank runs side by side: their summed throughput over one run alone
 is what the machine allows R ranks (shared memory bandwidth, and a virtual machine's cores), printed last.
 
-The issue's target: on 2 CPU ranks of a 2-core machine at about 10^5 particles (dam_break_3d at dp = 0.028 m:
+The target: on 2 CPU ranks of a 2-core machine at about 10^5 particles (dam_break_3d at dp = 0.028 m:
 31.8 k fluid + 67.6 k boundary particles), at least 1.8x one rank's throughput. On DualSPHysics' own
 CaseDambreak (``--scene case_dambreak_3d``, its spacing), DualSPHysics 5.4 CPU on this machine kind: 0.805 s
 per step on one thread, 0.419 s on two (128,310 fluid particles), printed beside the rows.

@@ -10,7 +10,7 @@ of WCSPH and are not read by DFSPH), to T = t sqrt(2 g / a) (a: the column's wid
 simulated second (after the first step, which compiles the kernels on a cold cache), steps, the mean dt, DFSPH's
 iterations per step and mean density error, and the surge front at T against its reference: in 2D Koshizuka & Oka's
 (1996) incompressible MPS computation (``warp_sph/data``), in 3D (SPHERIC Test 2, no front was measured) the WCSPH
-run's front. Targets (the DFSPH issue): DFSPH at least 5x less wall time per simulated second than WCSPH at the
+run's front. Targets: DFSPH at least 5x less wall time per simulated second than WCSPH at the
 same front accuracy, and on the CPU within 1.5x of SPlisHSPlasH's DFSPH at 1.3 ms of wall time per simulated second
 per fluid particle (one thread, its own dam break of 59.3 k fluid particles, on this project's 2-core machine
 kind), printed beside it. ``--splishsplash`` measures that baseline in the same run instead: SPlisHSPlasH's own dam
@@ -214,7 +214,7 @@ def main(argv=None):
             if device == "cpu" and (case == "dam_break_3d" or baseline.get("stored")):
                 ms, base = r["ms_per_sim_s_per_fluid_particle"], baseline["ms_per_sim_s_per_fluid_particle"]
                 where = (
-                    "the issue's figure, its own dam break of 59.3 k particles, not this run"
+                    "SPlisHSPlasH's figure, its own dam break of 59.3 k particles, not this run"
                     if baseline.get("stored")
                     else f"measured above, {baseline['fluid']} fluid particles at this spacing"
                 )

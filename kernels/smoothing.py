@@ -2,7 +2,7 @@
 
 Each kernel is written as ``W(r, h) = alpha_d / h^d * f(q)`` with ``q = r / h``. The device code evaluates
 only the shape ``f(q)`` and ``df/dq``; the normalisation ``alpha_d`` (exact values, see
-``warp_sph.kernels_table``) is computed once on the host and passed in :class:`KernelParams`, so one
+``warp_sph.smoothing``) is computed once on the host and passed in :class:`KernelParams`, so one
 compiled function serves every kernel and dimension. The GPU's rates pass fixes the shape at compile time
 (:func:`kernel_dwdr_fixed`): there the branch on the shape id cost 6-7 % of the pass (H200, SPHERIC Test 2 at
 dp = 0.006 m, fast math); on the CPU one variant for every kernel saves compile time.

@@ -18,13 +18,14 @@ SCENES = REPO / "scenes"
 CLI_ENV = dict(os.environ, PYTHONUNBUFFERED="1")
 
 
-def run_cli(*args, timeout=300, cwd=None):
-    """``python -m warp_sph ARGS`` in a subprocess, as a user runs it; returns the CompletedProcess (text)."""
+def run_cli(*args, timeout=300, cwd=None, env=None):
+    """``python -m warp_sph ARGS`` in a subprocess, as a user runs it (``env``: variables to add); returns the
+    CompletedProcess (text)."""
     return subprocess.run(
         [sys.executable, "-m", "warp_sph", *map(str, args)],
         capture_output=True,
         text=True,
-        env=CLI_ENV,
+        env=dict(CLI_ENV, **(env or {})),
         cwd=cwd,
         timeout=timeout,
     )

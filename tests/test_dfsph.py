@@ -96,7 +96,7 @@ def test_still_tank_ci(device, tmp_path):
     under DFSPH: ``validate.SCHEME_KEYS``; 471 steps to 2 s, 10 density iterations per step with Chebyshev's
     sweeps, 25 with the relaxed Jacobi sweep alone). p = rho0 g (H - y) at y = H/4, H/2, 3H/4 (mean of 101
     samples over 1.5-2 s, relative to rho0 g H): measured at most 1.3 % (0.5-1.3 % at density tolerances 4.9e-4
-    to 5.1e-4; the issue's target is 2 %), bound 2.5 %. Max speed at 2 s: measured 0.013-0.022 sqrt(g H), bound
+    to 5.1e-4; the target is 2 %), bound 2.5 %. Max speed at 2 s: measured 0.013-0.022 sqrt(g H), bound
     0.045. Kinetic energy per unit volume at 2 s: measured 1.2-1.6e-5 rho0 g H (the 1e-5 target holds at the
     case's H/40: 7e-6), bound 3.5e-5; undamped it reads 1.2e-4, the noise each step's solve leaves
     (docs/validation.md). No particle in a wall; every step's solve converged."""
@@ -115,10 +115,10 @@ def test_still_tank_ci(device, tmp_path):
 
 @pytest.mark.slow
 def test_still_tank_at_the_case_resolution(device, tmp_path):
-    """The DFSPH issue's still tank: ``validate hydrostatic_2d --scheme dfsph`` at H/40 (the case's resolution,
+    """DFSPH's still tank: ``validate hydrostatic_2d --scheme dfsph`` at H/40 (the case's resolution,
     h = 2 dp, XSPH 0.01, ``validate.SCHEME_KEYS``). p = rho0 g (H - y) at y = H/4, H/2, 3H/4 (mean of 101 samples
     over 1.5-2 s): measured 1.92, 0.97, 0.25 % of rho0 g H (the deepest 1.70-1.92 % at density tolerances 4.9e-4
-    to 5.1e-4); kinetic energy per unit volume at 2 s 7.0e-6 rho0 g H (6.1-7.0e-6); bounds the issue's targets,
+    to 5.1e-4); kinetic energy per unit volume at 2 s 7.0e-6 rho0 g H (6.1-7.0e-6); bounds the targets,
     2 % and 1e-5 (WCSPH's). No particle in a wall, the mean density error below the tolerance."""
     sim, _rows, metrics, _plots = _run_validate("hydrostatic_2d", 40, device, tmp_path)
     value = {name: v for name, v, _target in metrics}
@@ -132,12 +132,12 @@ def test_still_tank_at_the_case_resolution(device, tmp_path):
 
 @pytest.mark.slow
 def test_taylor_green_decay_rate_at_l50(device, tmp_path, monkeypatch):
-    """The DFSPH issue's Taylor-Green: ``validate taylor_green_2d --scheme dfsph`` (Re = 100, L/50, h = 2 dp,
+    """DFSPH's Taylor-Green: ``validate taylor_green_2d --scheme dfsph`` (Re = 100, L/50, h = 2 dp,
     shifting 1), the decay rate over t <= 1 s against -8 pi^2 / Re. max|u| is one particle's speed, which carries
     the particles' velocity noise (4-6 % of the mode's amplitude), so one run is one draw: over nine density and
     divergence tolerances around the defaults its rate was 0.3-4.2 % off (median 2.4 %). The assertion takes the
     median of three draws, density tolerances 4.9e-4, 5e-4 and 5.1e-4: measured 2.4, 3.0, 0.3 % (median 2.4 %;
-    with SHIFT_STRAIN 0.015 8.4, 4.0, 6.1 %), bound the issue's 3 %. The kinetic energy's rate, measured 0.05-0.16 %,
+    with SHIFT_STRAIN 0.015 8.4, 4.0, 6.1 %), bound the 3 % target. The kinetic energy's rate, measured 0.05-0.16 %,
     bound 0.4 % in each."""
     rates = []
     for tolerance in (4.9e-4, 5.0e-4, 5.1e-4):
@@ -185,7 +185,7 @@ def test_dam_break_front_against_koshizuka_oka(device):
     computation (an incompressible solver's converged front; ``warp_sph/data``), and against WCSPH at the same
     spacing, at T = 0.93, 1.85, 2.78. Measured against K&O -2.1 %, -2.2 %, -2.0 %, against WCSPH +0.05 %, -0.4 %,
     -0.4 % (with Chebyshev's sweeps; before them -1.6, -2.2, -1.2 and +0.6, -0.4, +0.3 %; before the contact pass
-    and the diagonal's floor -1.9, -2.6, -1.8 and +0.2, -0.8, -0.2 %); bound 3 % each (the issue's targets)."""
+    and the diagonal's floor -1.9, -2.6, -1.8 and +0.2, -0.8, -0.2 %); bound 3 % each (the targets)."""
     times = T_FRONT / math.sqrt(2 * G / A)
     ko = load_csv("koshizuka_oka_1996_mps_front.csv")
     ref = np.interp(T_FRONT, ko[:, 0], ko[:, 1])

@@ -149,6 +149,26 @@ def test_mesh_transform(tmp_path):
     assert np.array_equal(_sorted(a.x[: a.n_fluid]), _sorted(b.x[: b.n_fluid]))
 
 
+def test_mesh_rotations_about_several_axes_apply_x_then_y_then_z(tmp_path):
+    """rotate: [90, 90, 0] turns about x first, then about the fixed y axis (R = Ry Rx): the box
+    [0, 0.1] x [0, 0.2] x [0, 0.3] goes by Rx to [0, 0.1] x [-0.3, 0] x [0, 0.2], then by Ry to
+    [0, 0.2] x [-0.3, 0] x [-0.1, 0] (y first, then x, would give [0, 0.3] x [-0.2, 0] x [-0.1, 0]); with a third
+    turn about z, [90, 90, 90], R = Rz Ry Rx maps it to [0, 0.3] x [0, 0.2] x [-0.1, 0]."""
+    from types import SimpleNamespace
+
+    from warp_sph import geometry
+
+    pv.Box(bounds=(0.0, 0.1, 0.0, 0.2, 0.0, 0.3)).triangulate().save(tmp_path / "b.stl")
+    for rotate, lo, hi in (
+        ([90.0, 90.0, 0.0], [0.0, -0.3, -0.1], [0.2, 0.0, 0.0]),
+        ([90.0, 90.0, 90.0], [0.0, 0.0, -0.1], [0.3, 0.2, 0.0]),
+    ):
+        section = SimpleNamespace(file="b.stl", prim="", scale=1.0, rotate=rotate, translate=[0.0, 0.0, 0.0])
+        bounds = geometry.load(section, "fluid_blocks[0]", tmp_path, "scene").bounds
+        np.testing.assert_allclose(bounds[0], lo, atol=1e-9)
+        np.testing.assert_allclose(bounds[1], hi, atol=1e-9)
+
+
 def _open_box(tmp_path):
     box = pv.Box(bounds=BOX).triangulate()
     box.remove_cells([0, 1], inplace=True)  # one face (two triangles) off: 4 open edges
@@ -157,6 +177,12 @@ def _open_box(tmp_path):
 
 
 BAD = [
+    (
+        lambda p: [{"type": "mesh", "file": _box_stl(p, bounds=(0.0, 300.0, 0.0, 300.0, 0.0, 160.0), name="mm.stl")}],
+        "fluid",
+        "fluid_blocks[0].scale",
+        "in millimetres (scale: 0.001)",
+    ),
     (lambda p: [{"type": "mesh", "file": "missing.stl"}], "fluid", "fluid_blocks[0].file", "no such file"),
     (
         lambda p: (p / "junk.stl").write_text("not a mesh") and [{"type": "mesh", "file": "junk.stl"}],
@@ -229,7 +255,7 @@ def test_mesh_in_2d_is_refused(tmp_path):
 
 @pytest.mark.slow
 def test_spheric2_gauges_from_stl_box_match_the_primitive():
-    """The mesh issue's check at a coarse spacing (dp = 0.04 m): dam_break_3d with its obstacle from the STL
+    """The mesh obstacle's check at a coarse spacing (dp = 0.04 m): dam_break_3d with its obstacle from the STL
     gives the gauges of the box primitive through the impact on the box (to t = 0.6 s): each gauge's RMS
     difference within 1 % of the primitive's peak (measured over 0.8 s: heights identical, P1 0.19 %,
     P3 0.09 %; the STL's float32 corners are the only difference)."""

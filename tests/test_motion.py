@@ -250,10 +250,12 @@ def test_mixer_paddle_turns_and_the_water_resists():
     assert all(15.0 < s["paddle_Fz"] < 50.0 for s in samples)
 
 
-def test_damping_zone_relaxes_velocity_at_its_rate(device):
+@pytest.mark.parametrize("towards", ["max", "min"])
+def test_damping_zone_relaxes_velocity_at_its_rate(device, towards):
     """A periodic layer sliding along x through a damping zone whose ramp runs along y: no pressure or viscous
     force acts along x (uniform lattice, no viscosity), so each particle's v_x decays as exp(-strength f t),
-    f = (y - y_min) / (y_max - y_min): within 1.5e-4 of v0 after 0.2 s (measured 7.2e-5)."""
+    f = (y - y_min) / (y_max - y_min) (towards: max) or (y_max - y) / (y_max - y_min) (towards: min): within
+    1.5e-4 of v0 after 0.2 s (measured 7.2e-5)."""
     v0, rate = 0.1, 5.0
     data = {
         "dimensions": 2,
@@ -263,7 +265,7 @@ def test_damping_zone_relaxes_velocity_at_its_rate(device):
         "material": {"viscosity": 0.0},
         "solver": {"sound_speed": 10.0, "artificial_viscosity": 0.0, "density_diffusion": 0.0},
         "fluid_blocks": [{"min": [0.0, 0.0], "max": [0.4, 0.4], "velocity": [v0, 0.0]}],
-        "damping": [{"min": [0.0, 0.1], "max": [0.4, 0.3], "axis": "y", "strength": rate}],
+        "damping": [{"min": [0.0, 0.1], "max": [0.4, 0.3], "axis": "y", "strength": rate, "towards": towards}],
         "time": {"end": 0.2},
         "output": {"formats": []},
     }
@@ -271,7 +273,7 @@ def test_damping_zone_relaxes_velocity_at_its_rate(device):
     sim.advance_to(0.2)
     f = sim.fluid()
     y, vx = f["position"][:, 1].astype(float), f["velocity"][:, 0].astype(float)
-    frac = np.clip((y - 0.1) / 0.2, 0.0, 1.0)
+    frac = np.clip((y - 0.1) / 0.2 if towards == "max" else (0.3 - y) / 0.2, 0.0, 1.0)
     inside = (y > 0.1) & (y < 0.3)
     expect = np.where(inside, v0 * np.exp(-rate * frac * 0.2), v0)
     err = np.abs(vx - expect).max() / v0

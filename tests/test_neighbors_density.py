@@ -1,4 +1,4 @@
-"""Layer 2: the hash-grid neighbour search equals brute force; summation density of a lattice is rho0."""
+"""Layer 2: the cell-list neighbour search equals brute force; summation density of a lattice is rho0."""
 
 import math
 

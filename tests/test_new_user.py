@@ -9,8 +9,8 @@ import pytest
 
 from tests.conftest import REPO, run_cli
 from tests.test_cli_api import TINY, _set, _write
-from warp_sph.cli import _sig
 from warp_sph.io.output import OutputWriter
+from warp_sph.progress import sig as _sig
 from warp_sph.scene import load_scene
 from warp_sph.simulation import Simulation
 
@@ -20,11 +20,24 @@ def test_start_up_prints_only_the_projects_lines(tmp_path):
     scene = _write(tmp_path, _set(TINY, "output.formats", ["vtk"]))
     r = run_cli(scene, "--device", "cpu", "--end-time", "0.02")
     assert r.returncode == 0, r.stderr
-    both = r.stdout + r.stderr
+    out = "".join(ln for ln in r.stdout.splitlines(True) if not ln.startswith(("compiling Warp", "kernels compiled")))
+    both = out + r.stderr
     assert "Warp " not in both and "CUDA" not in both and "Module " not in both, both
-    assert r.stdout.startswith("warp_sph: tiny_cli on cpu")
+    assert out.startswith("warp_sph: tiny_cli on cpu")
     r = run_cli(scene, "--device", "cpu", "--end-time", "0.02", "--verbose")
     assert r.returncode == 0 and "Warp " in r.stdout + r.stderr
+
+
+def test_a_first_run_says_that_kernels_compile(tmp_path):
+    """With an empty kernel cache (a machine's first run) the run says it is compiling, then how long it took;
+    with the cache filled, a second run says nothing of it."""
+    scene = _write(tmp_path, _set(TINY, "output.formats", []))
+    env = {"WARP_CACHE_PATH": str(tmp_path / "cache")}
+    first = run_cli(scene, "--device", "cpu", "--end-time", "0.01", env=env)
+    assert first.returncode == 0, first.stderr
+    assert first.stdout.startswith("compiling Warp kernels for cpu") and "kernels compiled: " in first.stdout
+    second = run_cli(scene, "--device", "cpu", "--end-time", "0.01", env=env)
+    assert second.returncode == 0 and "compiling" not in second.stdout, second.stdout
 
 
 def test_help_lists_render_and_validate():
@@ -82,3 +95,30 @@ def test_install_leaves_the_tree_clean():
         pytest.skip("not a git checkout")
     tracked = subprocess.run(["git", "ls-files"], cwd=REPO, capture_output=True, text=True).stdout.split()
     assert not [t for t in tracked if ".egg-info" in t]
+
+
+def test_new_writes_a_starter_scene_that_runs(tmp_path):
+    """``new`` writes a commented scene (2D and 3D) that validates and runs, with a force on its obstacle, and
+    refuses to overwrite a file."""
+    from warp_sph.cli import main
+
+    for d in (2, 3):
+        path = tmp_path / f"starter_{d}d.yaml"
+        assert main(["new", str(path), "--dimensions", str(d)]) == 0
+        text = path.read_text()
+        assert text.startswith("# starter_") and "--help-scene" in text
+        scene = load_scene(path)
+        assert scene.dimensions == d and [b.name for b in scene.boundaries][1] == "obstacle"
+    sim = Simulation(tmp_path / "starter_2d.yaml", device="cpu")
+    sim.advance_to(0.02)
+    assert sim.steps > 0 and not sim.escaped
+    assert main(["new", str(tmp_path / "starter_2d.yaml")]) == 2
+
+
+@pytest.mark.parametrize("device", ["gpu", "cuda0", "CPU"])
+def test_a_misspelt_device_is_refused_with_the_spelling_warp_expects(tmp_path, device):
+    from tests.conftest import main_cli
+
+    scene = _write(tmp_path, TINY)
+    r = main_cli(scene, "--device", device)
+    assert r.returncode == 2 and "--device" in r.stderr and "cuda:N" in r.stderr, r.stderr

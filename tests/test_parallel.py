@@ -149,7 +149,7 @@ def test_one_two_and_three_ranks_give_the_same_dam_break(tmp_path, spacing):
     for ranks in (2, 3):
         p = _probes(runs[ranks])
         assert len(p) == len(one) and np.array_equal(p["time"], one["time"])
-        assert np.array_equal(p["front_x"], one["front_x"])  # the issue's bound: within 1e-4 a
+        assert np.array_equal(p["front_x"], one["front_x"])  # the bound: within 1e-4 a
         assert np.array_equal(p["mass"], one["mass"])
         assert np.array_equal(p["height"], one["height"]) and np.array_equal(p["wall"], one["wall"])
         for c in ("Fx", "Fy", "Mz"):  # the fluid's force on the tank, from the ranks' own wall particles

@@ -158,7 +158,7 @@ def test_poiseuille_flow_against_series_solution(device):
     of Adami wall particles (no-slip by mirrored velocities). Reference: the series solution above.
 
     Measured at this resolution: profile L2 error 0.41 % of v0 at t = 0.1 s, 0.56 % at 0.2 s, 0.79 % at
-    steady state (t = 1 s; v_max = 1.008 v0). Bounds: the issue's targets, 2 %, 2 %, 1 %. Particles must
+    steady state (t = 1 s; v_max = 1.008 v0). Bounds: the targets, 2 %, 2 %, 1 %. Particles must
     stay in the periodic domain.
     """
     scene = load_scene(SCENES / "poiseuille_2d.yaml")

@@ -209,7 +209,7 @@ def test_force_probe_on_a_still_tank(device):
 
 @pytest.mark.slow
 def test_force_probe_hydrostatic_side_wall_validation():
-    """The mesh issue's validation: the force on a still tank's side wall, rho g H^2 / 2 per metre, within 2 %
+    """The mesh walls' validation: the force on a still tank's side wall, rho g H^2 / 2 per metre, within 2 %
     after settling (dp = H/40, averaged over t in [1, 2] s): measured -1.76 % (-1.98 % over [0.5, 1] s)."""
     h, g, rho0 = 0.4, 9.81, 1000.0
     f = _settled_forces(h / 40, 2.0, 1.0, "cpu")

@@ -41,7 +41,7 @@ def test_taylor_green_decay_rate_ci(device, tmp_path):
 def test_hydrostatic_tank_ci(device, tmp_path):
     """Hydrostatic tank, H = 0.4 m at dp = H/20, h = 2 dp, Adami walls. Reference: p = rho0 g (H - y)
     at y = H/4, H/2, 3H/4 (mean over 1.5-2 s, relative to rho0 g H): measured 1.3 %, 0.7 %, 0.3 %; bound
-    2 % (the issue's target holds already at this resolution). Max speed at 2 s below 5 % of sqrt(g H)
+    2 % (the target holds already at this resolution). Max speed at 2 s below 5 % of sqrt(g H)
     (measured 0.5 %), kinetic energy per unit volume below 1e-5 rho0 g H (measured 6e-7), and no particle inside a wall
     (faces at x = 0, x = W, y = 0)."""
     sim, _rows, metrics = _case("hydrostatic_2d", 20, device, tmp_path)
@@ -89,7 +89,7 @@ def test_spheric2_writes_gauges_ci(tmp_path):
 @pytest.mark.slow
 def test_taylor_green_validation_and_convergence(tmp_path):
     """Re = 100 at L/25, L/50 (the validation resolution) and L/100: the decay-rate error is within the
-    issue's 2 % at L/50 (measured 1.1 %) and shrinks with resolution (3.0 %, 1.1 %, 0.7 %)."""
+    2 % target at L/50 (measured 1.1 %) and shrinks with resolution (3.0 %, 1.1 %, 0.7 %)."""
     errs = [_first(_case("taylor_green_2d", n, "cpu", tmp_path)[2]) for n in (25, 50, 100)]
     print(errs)
     assert errs[1] < 0.02
@@ -159,7 +159,7 @@ def test_dam_break_walls_hold_at_a_80(tmp_path):
 def test_spheric2_validation_resolution(tmp_path):
     """SPHERIC Test 2 at dp = 0.04 m (the finest spacing whose run fits CI's budget, about 18 minutes) to
     t = 1.5 s against the MARIN experiment. Bounds about twice what was measured at this spacing (the
-    issue's 2 cm target is for dp = 0.025 m): mean absolute height error H1 7 cm (measured 3.5), H2 6.5 cm
+    2 cm target is for dp = 0.025 m): mean absolute height error H1 7 cm (measured 3.5), H2 6.5 cm
     (3.2), H3 8 cm (4.0), H4 3 cm (1.4); P1's rise within 0.09 s of the experiment's 0.396 s (measured 0.044 s
     late); no escaped particle. (With m = rho0 dp^3 instead of the lattice cell's 0.973 dp^3 it measured 3.4,
     1.8, 3.6, 1.0 cm and 0.045 s.)"""

@@ -170,6 +170,9 @@ def _extent(scene: Scene, sec, path: str):
     if sec.type != "mesh":
         return list(sec.min), list(sec.max)
     lo, hi = geometry.load(sec, path, scene.base_dir, scene.source).bounds
+    if path.startswith("fluid_blocks"):  # a fluid mesh is filled within the domain only (_mesh_particles)
+        lo = np.maximum(lo, scene.domain.min)
+        hi = np.maximum(np.minimum(hi, scene.domain.max), lo)
     return lo.tolist(), hi.tolist()
 
 

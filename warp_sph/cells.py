@@ -9,7 +9,8 @@ support/3 cells: SPHERIC Test 2 at h = 2 dp 1.17-1.22x, the hydrostatic tank 1.0
 tries k = 4 first, within four cells per particle: on an H200, SPHERIC Test 2 at h = 2 dp ran 7.67 against
 9.45 ms a step on support/3 cells, at 115 against 107 B/particle (benchmarks/README.md). Scenes whose domain is
 large for their particle count get coarser cells by the table's bound either way. The grid covers the domain
-and every boundary particle; the run stops if fluid leaves the domain, so no particle outlives the grid.
+and every boundary particle; fluid that leaves the domain is removed (and counted), so no particle outlives the
+grid.
 """
 
 import math

@@ -1,6 +1,7 @@
 """Command line: ``python -m warp_sph SCENE.yaml [--device cpu|cuda:0] [--out DIR] [--end-time T] [--format ...]``,
 ``python -m warp_sph render OUTPUT_DIR ...`` (see :mod:`warp_sph.render`) and
-``python -m warp_sph validate CASE ...`` (see :mod:`warp_sph.validate`).
+``python -m warp_sph validate CASE ...`` (see :mod:`warp_sph.validate`) and ``python -m warp_sph new SCENE.yaml``
+(see :mod:`warp_sph.starter`).
 
 Exit status: 0 done, 1 the simulation failed (frames written so far stay valid), 2 invalid input,
 130 interrupted (Ctrl-C; frames written so far stay valid).
@@ -8,21 +9,17 @@ Exit status: 0 done, 1 the simulation failed (frames written so far stay valid),
 
 import argparse
 import sys
-import time
 
 from warp_sph import registry
+from warp_sph.progress import CompileNotice, Progress, sig
 from warp_sph.scene import SceneError, load_scene
 from warp_sph.schema import describe
 
 COMMANDS = """other commands:
+  python -m warp_sph new SCENE.yaml [--dimensions 3]  write a commented starter scene to edit
   python -m warp_sph render OUTPUT_DIR [...]   render a run's frames to PNG, GIF or MP4 (render --help)
   python -m warp_sph validate CASE [...]       run a validation case against its reference (validate --help)
 """
-
-
-def _sig(x: float) -> str:
-    """A rate with three significant digits (0.49 stays 0.49, 12345 becomes 1.23e+04)."""
-    return f"{x:.3g}"
 
 
 def parse_formats(value: str) -> list:
@@ -36,6 +33,17 @@ def parse_formats(value: str) -> list:
             "command line",
         )
     return names
+
+
+def check_device(name: str) -> str:
+    """``--device``: ``cpu``, ``cuda`` or ``cuda:N``; anything else (``gpu``, ``cuda0``) is refused with the
+    spelling Warp expects."""
+    import re
+
+    if name == "cpu" or re.fullmatch(r"cuda(:\d+)?", name):
+        return name
+    hint = " (the GPU is cuda:0)" if name.lower() in ("gpu", "cuda0", "nvidia") else ""
+    raise SceneError("--device", f"unknown device {name!r}: use cpu, cuda or cuda:N{hint}", "command line")
 
 
 def _parser():
@@ -67,40 +75,6 @@ def _parser():
     return p
 
 
-class Progress:
-    """Prints frame, simulated time, particles, step rate and ETA, at most about once a second."""
-
-    def __init__(self, sim, end: float, n_frames: int, quiet: bool, stream=sys.stdout):
-        self.sim, self.end, self.n_frames, self.quiet, self.stream = sim, end, n_frames, quiet, stream
-        self.start = time.perf_counter()
-        self.last_print = -1e9
-
-    @staticmethod
-    def extra(sim) -> str:
-        """The scheme's own numbers (e.g. iterations per step), if any."""
-        stats = sim.scheme.stats()
-        return "".join(f"  {k} {v:.3g}" if isinstance(v, float) else f"  {k} {v}" for k, v in stats.items())
-
-    def __call__(self, sim, frame: int):
-        now = time.perf_counter()
-        if self.quiet or (now - self.last_print < 1.0 and frame < self.n_frames):
-            return
-        self.last_print = now
-        elapsed = now - self.start
-        rate = sim.steps / elapsed if elapsed > 0 else 0.0
-        frac = sim.time / self.end if self.end > 0 else 1.0
-        eta = elapsed * (1.0 - frac) / frac if frac > 0 else float("nan")
-        eta_s = time.strftime("%H:%M:%S", time.gmtime(eta)) if eta == eta else "--:--:--"
-        n = sim.n_fluid + sim.n_boundary - len(sim.escaped)
-        escaped = f"  escaped {len(sim.escaped)}" if sim.escaped else ""
-        print(
-            f"frame {frame:4d}/{self.n_frames}  t = {sim.time:.4f}/{self.end:g} s  particles {n}  "
-            f"steps {sim.steps} ({_sig(rate)}/s)  ETA {eta_s}{escaped}{self.extra(sim)}",
-            file=self.stream,
-            flush=True,
-        )
-
-
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv and argv[0] == "render":
@@ -111,6 +85,10 @@ def main(argv=None) -> int:
         from warp_sph.validate import main as validate_main
 
         return validate_main(argv[1:])
+    if argv and argv[0] == "new":
+        from warp_sph.starter import main as new_main
+
+        return new_main(argv[1:])
     args = _parser().parse_args(argv)
     if args.help_scene:
         print("Scene keys (YAML); vectors have `dimensions` components:\n")
@@ -128,6 +106,8 @@ def main(argv=None) -> int:
             _checkpoint_frames(args.checkpoint_every, 1.0)
         if args.format is not None:
             parse_formats(args.format)
+        if args.device is not None:
+            check_device(args.device)
     except SceneError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -155,11 +135,8 @@ def _checkpoint_frames(value: str, fps: float) -> int:
 
 def run(scene, args) -> int:
     # Imported after validation so that a bad scene is refused without starting Warp.
-    import math
-
-    from warp_sph import checkpoint, mpi, parallel
-    from warp_sph.io.output import OutputWriter, resolve_directory
-    from warp_sph.simulation import Simulation, SimulationError, default_device, init_warp
+    from warp_sph import mpi
+    from warp_sph.simulation import init_warp
 
     init_warp(verbose=args.verbose)
     try:
@@ -169,10 +146,23 @@ def run(scene, args) -> int:
         return 2
     root = comm is None or comm.rank == 0
     say = print if root else (lambda *a, **k: None)  # rank 0 speaks for every rank
+    # Watched until the run ends: kernels compile at construction and at their first launch.
+    with CompileNotice(args.device or "the default device", quiet=args.quiet or not root) as notice:
+        return _run(scene, args, comm, root, say, notice)
+
+
+def _run(scene, args, comm, root, say, notice) -> int:
+    import math
+
+    from warp_sph import checkpoint, mpi, parallel
+    from warp_sph.io.output import OutputWriter, resolve_directory
+    from warp_sph.simulation import Simulation, SimulationError, default_device
+
     kind = parallel.DistributedSimulation if comm is not None else Simulation
     extra = {"comm": comm} if comm is not None else {}
     try:
         device = mpi.rank_device(comm, args.device) if comm is not None else (args.device or default_device())
+        notice.device = device
         if args.resume:
             latest = checkpoint.latest(args.resume)
             if latest is None:
@@ -188,7 +178,11 @@ def run(scene, args) -> int:
     except SceneError as err:
         say(f"error: {err}", file=sys.stderr)
         return 2
-    except (RuntimeError, ValueError, OSError) as err:
+    except (RuntimeError, ValueError, OSError):
+        import warp as wp
+
+        if (args.device or "").startswith("cuda") and not wp.is_cuda_available():
+            err = "Warp sees no CUDA GPU on this machine (run with --device cpu)"
         say(f"error: cannot start on device {args.device or 'default'!r}: {err}", file=sys.stderr)
         return 2
     if args.end_time is not None:
@@ -227,9 +221,9 @@ def run(scene, args) -> int:
     if not args.quiet:
         say(
             f"warp_sph: {scene.name} on {sim.device} ({sim.device.name}): {sim.n_fluid} fluid + {sim.n_boundary} "
-            f"boundary particles, dp = {sim.model.dp:g} m, h = {sim.model.h:g} m, {stepping} ({reason}); writing "
-            f"{', '.join(formats) or 'nothing'} to "
-            f"{out_dir}",
+            f"boundary particles, dp = {sim.model.dp:g} m, h = {sim.model.h:g} m, {stepping} ({reason}); "
+            f"to t = {end:g} s in about {max(0.0, end - sim.time) / sim.dt:.0f} steps; writing "
+            f"{', '.join(formats) or 'nothing'} to {out_dir}",
             flush=True,
         )
         for line in sim.model.geometry_log or []:
@@ -295,7 +289,7 @@ def run(scene, args) -> int:
     rate = sim.steps * (sim.n_fluid + sim.n_boundary) / sim.wall_time if sim.wall_time > 0 else 0.0
     say(
         f"{scene.name} {reason}: {sim.time:.6g} s simulated in {sim.steps} steps and {sim.wall_time:.1f} s of wall "
-        f"time on {sim.device} ({_sig(sim.steps / max(sim.wall_time, 1e-9))} steps/s, {rate:.3g} particle-steps/s); "
+        f"time on {sim.device} ({sig(sim.steps / max(sim.wall_time, 1e-9))} steps/s, {rate:.3g} particle-steps/s); "
         f"{sim.n_fluid} fluid and {sim.n_boundary} boundary particles"
         + (f" ({len(sim.escaped)} escaped: escaped.csv)" if sim.escaped else "")
         + f"; {writer.frames} frame(s) written to "

@@ -60,8 +60,8 @@ class DeviceClock:
         scheme = sim.scheme
         return (
             not sim.is_decomposed
-            and hasattr(scheme, "dt_step")
-            and hasattr(scheme, "step_count")
+            and scheme.dt_step is not None
+            and scheme.step_count is not None
             and not scheme.timer.enabled
         )
 

@@ -103,7 +103,7 @@ class DistributedSimulation(Simulation):
 
     def _new_scheme(self, particles: int = None):
         cls = registry.resolve(registry.SCHEMES, self.scene.solver.scheme)
-        if not hasattr(cls, "halo_depth_of"):
+        if cls.halo_depth_of(self.scene) is None:
             raise SceneError(
                 "solver.scheme", f"{self.scene.solver.scheme!r} cannot run on several ranks", self.scene.source
             )
@@ -154,12 +154,8 @@ class DistributedSimulation(Simulation):
         c.own_axis = s.axis
         c.own_min = float(np.float32(edges[self.rank])) if self.rank > 0 or s.period > 0 else -1.0e30
         c.own_max = float(np.float32(edges[self.rank + 1])) if self.rank < self.size - 1 or s.period > 0 else 1.0e30
-        if hasattr(scheme, "restrict"):  # no work on halo copies whose values no owned particle needs
-            margin = HALO_MARGIN * self.model.support
-            if self.refresh:
-                scheme.restrict(c.own_min, c.own_max, margin, refreshed=True)
-            else:
-                scheme.restrict(c.own_min, c.own_max, margin)
+        # No work on halo copies whose values no owned particle needs.
+        scheme.restrict(c.own_min, c.own_max, HALO_MARGIN * self.model.support, refreshed=self.refresh)
         if self.refresh:
             scheme.halfway = self._refresh_halfway
         return scheme
@@ -253,7 +249,7 @@ class DistributedSimulation(Simulation):
     def _exchange(self):
         start = _time.perf_counter()
         rebalance = self.steps > 0 and self.steps % REBALANCE_EVERY == 0
-        if rebalance or not hasattr(self.scheme, "idle_scratch"):
+        if rebalance or self.scheme.idle_scratch(wp.float32, 1) is None:
             self._exchange_on_host(rebalance)
         else:
             self._exchange_rows()

@@ -256,6 +256,10 @@ def body_names(scene: Scene) -> list:
     return [b.name or f"boundary_{i}" for i, b in enumerate(scene.boundaries)]
 
 
+# A placed mesh this many times larger than the domain is taken for one in other units (mm, cm).
+MESH_UNITS_RATIO = 20.0
+
+
 def _check_mesh(scene: Scene, sec, path: str, fill: bool):
     """A mesh boundary or fluid block: 3D, readable, not wholly outside the domain, closed if it is filled."""
     from warp_sph import geometry
@@ -272,6 +276,17 @@ def _check_mesh(scene: Scene, sec, path: str, fill: bool):
             scene.source,
         )
     dmin, dmax = np.array(scene.domain.min), np.array(scene.domain.max)
+    ratio = float(np.max(extent)) / float(np.max(dmax - dmin))
+    if ratio > MESH_UNITS_RATIO:
+        # A mesh drawn in mm or cm placed in a domain in metres: say so, rather than let the particle count
+        # refuse it with advice about particle_spacing.
+        guess = "millimetres (scale: 0.001)" if ratio > 200.0 else "centimetres (scale: 0.01)"
+        raise SceneError(
+            f"{path}.scale",
+            f"{mesh.label} is {np.round(extent, 6).tolist()} m across, {ratio:.0f}x the domain's largest side: is "
+            f"the file in {guess}? (scale is {sec.scale!r})",
+            scene.source,
+        )
     if np.any(hi < dmin) or np.any(lo > dmax):
         raise SceneError(
             path,

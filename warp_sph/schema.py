@@ -121,7 +121,8 @@ SCENE = Key(
         "particle_spacing": Key("float", "initial particle spacing dp", unit="m", low=0.0, low_open=True),
         "domain": Key(
             "section",
-            "box the fluid must stay inside; a fluid particle leaving it stops the run",
+            "box the fluid must stay inside; a fluid particle leaving it is removed and counted "
+            "(stop.escaped_fraction)",
             keys={
                 "min": Key("vector", "lower corner", unit="m"),
                 "max": Key("vector", "upper corner", unit="m"),

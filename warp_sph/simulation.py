@@ -160,7 +160,7 @@ class Simulation:
 
     def _attach_motion(self):
         """Lets the scheme see the walls' own accelerations (Adami walls), if it can."""
-        if self.motion is not None and hasattr(self.scheme, "attach_motion"):
+        if self.motion is not None:
             self.scheme.attach_motion(self.motion)
 
     def _exchange(self):

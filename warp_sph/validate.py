@@ -1,7 +1,8 @@
-"""``python -m warp_sph validate CASE``: run a shipped validation case, compare it with its reference, and
-write the numbers (CSV) and a plot (PNG) of simulation against reference.
+"""``python -m warp_sph validate [CASE]``: run a shipped validation case, compare it with its reference, and
+write the numbers (CSV) and a plot (PNG) of simulation against reference; without a case, every case that the
+device finishes in minutes.
 
-Cases and targets (the validation issue's):
+Cases and targets:
     dam_break_2d    the surge front Z(T) within 3 % of Koshizuka & Oka's (1996) converged MPS front for
                     0.3 < T <= 3, the residual column H(tau) within 5 % of Martin & Moyce's (1952) for tau <= 1.85;
                     the front and column against Martin & Moyce over T, tau <= 3 for information (the experiment
@@ -26,8 +27,8 @@ Cases and targets (the validation issue's):
     wavemaker_2d    piston wave maker in depth d = 0.3 m, period T = 1 s, stroke S: wave height between 2 and
                     3 wavelengths from the piston within 5 % of first-order wave-maker theory, H / S =
                     2 (cosh 2kd - 1) / (sinh 2kd + 2kd) with omega^2 = g k tanh kd, and the wavelength within
-                    3 % of 2 pi / k; resolution = H / dp, particles per wave height (default 10, the issue's
-                    least; the shipped scene's dp = 0.01 m is 3).
+                    3 % of 2 pi / k; resolution = H / dp, particles per wave height (default 10; the
+                    shipped scene's dp = 0.01 m is 3).
 Metrics without a target are printed for information. ``--convergence`` runs the case at half, one and
 two times the resolution and tabulates every metric (``CASE_convergence.csv``).
 Exit status 0 when every metric meets its target, 1 otherwise, 2 for bad arguments.
@@ -42,6 +43,7 @@ import time
 
 import numpy as np
 
+from warp_sph.progress import Progress
 from warp_sph.registry import SCHEMES
 
 G = 9.81
@@ -90,17 +92,13 @@ def _probe_series(sim, times):
 
     probes = Probes(sim)
     reached, values = [], []
-    start, every = time.perf_counter(), max(1, len(times) // 20)
+    progress = Progress(sim, float(times[-1]), len(times) - 1, quiet=False, label="sample")
     for k, t in enumerate(times):
         if t > sim.time:
             sim.advance_to(t)
         reached.append(sim.time)
         values.append(probes.sample())
-        if (k + 1) % every == 0 or k + 1 == len(times):  # a long case shows how far it is
-            wall = time.perf_counter() - start
-            done = sim.time - times[0]  # nothing simulated yet (the first sample at t = 0): no estimate
-            eta = f"{wall * (times[-1] - sim.time) / done:.0f} s" if done > 0.0 else "-"
-            print(f"  t = {sim.time:.3f} of {times[-1]:.3f} s, {sim.steps} steps, {wall:.0f} s wall, ETA {eta}")
+        progress(sim, k)
     values = np.array(values, dtype=float)
     return np.array(reached), {name: values[:, k] for k, name in enumerate(probes.names)}
 
@@ -515,15 +513,20 @@ def wavemaker_2d(resolution, device, out):
     return sim, rows, metrics, plots
 
 
+# Each case: its function, its default resolution, and the wall time of one run at that resolution on a
+# 2-core CPU [s] (docs/validation.md, "validate without a case": measured, but for spheric2_3d, estimated from
+# its step count and the CPU's particle-step rate, and wavemaker_2d, from its first 0.01 s). A case slower than
+# QUICK_CPU_SECONDS on the CPU is left out of ``validate`` without a case there and named with its time.
 CASES = {
-    "dam_break_2d": (dam_break_2d, 40),
-    "hydrostatic_2d": (hydrostatic_2d, 40),
-    "hydrostatic_corner_2d": (hydrostatic_corner_2d, 40),
-    "poiseuille_2d": (poiseuille_2d, 20),
-    "taylor_green_2d": (taylor_green_2d, 50),
-    "spheric2_3d": (spheric2_3d, 25),
-    "wavemaker_2d": (wavemaker_2d, 10),
+    "dam_break_2d": (dam_break_2d, 40, 134),
+    "hydrostatic_2d": (hydrostatic_2d, 40, 94),
+    "hydrostatic_corner_2d": (hydrostatic_corner_2d, 40, 83),
+    "poiseuille_2d": (poiseuille_2d, 20, 4),
+    "taylor_green_2d": (taylor_green_2d, 50, 50),
+    "spheric2_3d": (spheric2_3d, 25, 1200),
+    "wavemaker_2d": (wavemaker_2d, 10, 28800),
 }
+QUICK_CPU_SECONDS = 300
 
 
 def _plot(plots, path, title):
@@ -592,13 +595,71 @@ def _run_case(case, res, device, out):
     return metrics, ok
 
 
+def _cases_text() -> str:
+    """The module docstring's case list, as plain text for ``validate --help``."""
+    doc = __doc__.split("Cases and targets", 1)[1].split("\n", 1)[1]
+    return "cases and targets:\n" + doc.replace("``", "")
+
+
+def default_out(case: str) -> pathlib.Path:
+    """Where a case writes without ``--out``: beside the runs of its scene (``validation/CASE`` in the parent of
+    the scene's output directory, e.g. ``scenes/out/validation/dam_break_2d`` in a checkout), or
+    ``validation/CASE`` in the current directory when the scene lives inside an installed package."""
+    import warp_sph
+    from warp_sph.io.output import resolve_directory
+
+    scene = _scene(case)
+    package = pathlib.Path(warp_sph.__file__).resolve().parent
+    if package in pathlib.Path(scene.base_dir).resolve().parents:
+        return pathlib.Path("validation") / case
+    return resolve_directory(scene).parent / "validation" / case
+
+
+def _device_kind(device) -> str:
+    from warp_sph.simulation import default_device
+
+    return "gpu" if (device or default_device()).startswith("cuda") else "cpu"
+
+
+def _run_all(args) -> int:
+    """``validate`` without a case: every case at its default resolution that this device finishes in minutes
+    (on a GPU every case; on the CPU those within QUICK_CPU_SECONDS); the others named with their time."""
+    quick = _device_kind(args.device) == "gpu"
+    chosen, skipped = [], []
+    for case, (_func, _res, cpu_s) in CASES.items():
+        (chosen if quick or cpu_s <= QUICK_CPU_SECONDS else skipped).append((case, cpu_s))
+    total = sum(t for _c, t in chosen)
+    print(
+        f"validate: {len(chosen)} cases on {args.device or 'the default device'} (about {total / 60:.0f} min on a "
+        f"2-core CPU): {', '.join(c for c, _t in chosen)}"
+    )
+    for case, cpu_s in skipped:
+        print(
+            f"  not run here: {case} (about {cpu_s / 60:.0f} min on a 2-core CPU; under a minute on a GPU: "
+            f"python -m warp_sph validate {case} --device cuda:0)"
+        )
+    results = []
+    for case, _t in chosen:
+        out = pathlib.Path(args.out) / case if args.out else default_out(case)
+        out.mkdir(parents=True, exist_ok=True)
+        results.append((case, _run_case(case, CASES[case][1], args.device, out)[1]))
+    print("summary: " + ", ".join(f"{c} {'PASS' if ok else 'FAIL'}" for c, ok in results))
+    return 0 if all(ok for _c, ok in results) else 1
+
+
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m warp_sph validate", description=__doc__.split("\n\n")[0])
-    p.add_argument("case", choices=sorted(CASES))
-    p.add_argument("--device", help="Warp device (default: the GPU if there is one)")
+    p = argparse.ArgumentParser(
+        prog="python -m warp_sph validate",
+        description="Run shipped validation cases against their references; write the numbers (CSV) and a plot "
+        "(PNG) of simulation against reference. Without a case: every case this device finishes in minutes.",
+        epilog=_cases_text(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("case", nargs="?", choices=sorted(CASES), help="the case (default: every quick case)")
+    p.add_argument("--device", help="Warp device, cpu or cuda:0 (default: the GPU if there is one)")
     p.add_argument("--resolution", type=int, help="particles per reference length (see the case list)")
     p.add_argument("--convergence", action="store_true", help="also run at half and twice the resolution")
-    p.add_argument("--out", help="output directory (default: validation/CASE)")
+    p.add_argument("--out", help="output directory (default: validation/CASE beside the scene's own runs)")
     p.add_argument(
         "--scheme", choices=sorted(SCHEMES), help="run the case with this solver.scheme (default: the scene's)"
     )
@@ -611,14 +672,23 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     global SCHEME, BOUNDARY_MODEL, END_TIME
     SCHEME, BOUNDARY_MODEL, END_TIME = args.scheme, args.boundary_model, args.end_time
+    from warp_sph.errors import SceneError, SimulationError
+
+    if args.case is None:
+        if args.resolution or args.convergence:
+            print("error: --resolution and --convergence need a case", file=sys.stderr)
+            return 2
+        try:
+            return _run_all(args)
+        except SimulationError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 1
     res = args.resolution or CASES[args.case][1]
     if res < 3 or (args.convergence and res < 8):
         print(f"error: --resolution must be >= {8 if args.convergence else 3}, got {res}", file=sys.stderr)
         return 2
-    out = pathlib.Path(args.out or pathlib.Path("validation") / args.case)
+    out = pathlib.Path(args.out) if args.out else default_out(args.case)
     out.mkdir(parents=True, exist_ok=True)
-    from warp_sph.scene import SceneError
-    from warp_sph.simulation import SimulationError
 
     try:
         if not args.convergence:

@@ -90,12 +90,41 @@ class Scheme(abc.ABC):
             then a (1,) int array the step clears (``warp_sph.clock``: the clock stops and calls
             ``resize_for_step``).
         arrays_version: Counts the arrays a step uses being replaced (a captured graph holds the old ones).
+        dt_step, step_count: Class attributes None unless the step reads its dt [s] and the steps taken before
+            it from the device: then (1,) float and (1,) int arrays (the device clock runs only such a scheme).
+
+    A new scheme implements the abstract methods; every other method and attribute here has a default that says
+    the scheme lacks that ability (force probes, moving-wall accelerations, decomposed runs, the device clock),
+    and the driver asks through these defaults, never by probing for attributes.
     """
 
     weakly_compressible = True
     dt_max = math.inf
     step_taken = None
     arrays_version = 0
+    dt_step = None
+    step_count = None
+
+    @staticmethod
+    def halo_depth_of(scene, refreshed: bool = False) -> int | None:
+        """Supports of halo a rank of a decomposed run needs for one step of ``scene``; None: the scheme does not
+        run on several ranks (the default)."""
+        return None
+
+    def restrict(self, lower: float, upper: float, margin: float, refreshed: bool = False) -> None:
+        """Limits the work to what a rank's own particles in [lower, upper) need (a decomposed run); by default
+        the scheme works on every particle it holds."""
+        return None
+
+    def idle_scratch(self, dtype, length: int) -> wp.array | None:
+        """``length`` elements of ``dtype`` that are free between steps (a decomposed run's exchange borrows
+        them), or None (the default: the exchange goes through the host)."""
+        return None
+
+    def attach_motion(self, motion) -> None:
+        """Lets the scheme read the moving walls' own accelerations (``motion``: a
+        :class:`warp_sph.motion.Motion`); by default it needs none."""
+        return None
 
     def __init__(self, model: Model, scene, device, capacity: int = None, bounds: tuple = None, align: tuple = None):
         self.model = model

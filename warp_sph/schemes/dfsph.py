@@ -55,19 +55,7 @@ OMEGA_LIMIT_FRACTION = 0.5
 # The sweeps are accelerated by Chebyshev's semi-iteration (kernels.dfsph_solver._step) on the eigenvalues of D^-1 A in
 # [upper / CHEBYSHEV_CONDITION, upper], upper = lambda_max / OMEGA_LIMIT_FRACTION (the relaxed sweep's stability
 # bound, the same margin; its first sweep is the relaxed sweep's). Eigenvalues below the interval (the smooth
-# modes) still fall, more slowly; none grows. 0 turns it off. Measured against the relaxed sweep alone, CPU,
-# 2026-12-21: density iterations per step 25 -> 11 on the still tank at H/20, 84 (many at the cap of 100, the mean
-# error above the tolerance) -> 46 at H/40, 5.2 -> 2.9 on the 3D dam break (dp 0.04 m; step 379 -> 353 ms);
-# Taylor-Green at L/50: max|u|'s decay rate 14-18 % -> 4.0 % off, the kinetic energy's 2.0 -> 0.5 %; SPHERIC Test 2
-# (dp 0.04 m) to 1.5 s, gauges H1-H4 5.1, 1.0, 2.6, 1.2 cm (before 5.4, 1.7, 2.6, 1.3). The still tank's deepest
-# probe (its 0.5 s mean) scatters by +-2 % with any change to the solve, so single runs do not rank its pressure:
-# at density tolerances 4.8e-4 to 5.2e-4 it read 0.2-2.7 % here and 0.6-4.5 % with the relaxed sweep; at H/40
-# 3.5 % against 4.9 %. What it costs: at Taylor-Green's L/20 (solves of 2-4 sweeps) the kinetic energy is 5 %
-# high at 0.1 s (1.2 % with the relaxed sweep). Tried: condition 10 and 5 (more iterations: 16 at H/20, 66 and the
-# cap at H/40); 100 and 1000 (7 and 15 at H/20, but the deepest probe 30-42 % off: the smooth modes, which change
-# the density least, are left wherever the mean tolerance stops them); starting Chebyshev's steps after one or two
-# relaxed sweeps (Taylor-Green's L/20 as without it, but L/50 worse, 22 % and 17 %, and the still tank's probe
-# scattered more, 0.01-8 %).
+# modes) still fall, more slowly; none grows. 0 turns it off. Why 20: docs/validation.md (DFSPH's constants).
 CHEBYSHEV_CONDITION = 20.0
 # Fraction of the last step's stiffness each solver starts from. Measured on the still tank (dp = 0.02 m,
 # h = 2 dp, 2 s): 1.0 (the full warm start) loses a particle through the floor at 1.37 s; 0.5 leaves an rms
@@ -85,21 +73,14 @@ DIVERGENCE_FLOOR = 0.9
 # about 16 times, so on these devices it records them once per step and each pass then visits its pairs alone
 # instead of every candidate of the cells around (in 3D at h = 1.3 dp, 2 cells per support, about 3.7 candidates
 # a neighbour). The list holds LIST_SLACK x a full lattice's neighbours and is built wider when a step's most
-# crowded particle overflows it. Measured on the GPU too (benchmarks/time_to_solution.py --both-loops, 2 s of the
-# dam breaks, 2026-12-21): 3D lists 0.7 against 1.1 wall-s per simulated second on an H100, 0.8 against 1.2 on an
-# H200; 2D 5.9 against 5.9 and 5.9 against 6.5. A slot costs 16 B (about 1.8 kB a particle in 3D).
+# crowded particle overflows it (a slot costs 16 B, about 1.8 kB a particle in 3D). Lists pay on the CPU and
+# the GPU alike: docs/validation.md (DFSPH's constants).
 LIST_DEVICES = ("cpu", "cuda")
 LIST_SLACK = 1.5
 # With particle shifting, dt is also at most SHIFT_STRAIN / max |S| (S: the strain rate, symmetric part of
 # grad v): a step may shear the lattice by this much at most. A shift pass per step can undo only so much
 # disorder (a larger shift per step collapses it: 2x and 2.5x did on Taylor-Green), so the flow's shear per step
-# must stay below what one pass undoes. Taylor-Green at L/50 (|S| = sqrt(2) U k at the start): at the velocity
-# CFL alone (0.036 per step) the lattice rearranges at 0.15-0.2 s and loses 14 % of the kinetic energy; with dt
-# held at 2 ms (0.018) the energy's decay rate is 1.4 % off, at 1.5 ms (0.013) 0.0 %, at 1 ms (0.009) 2.6 %.
-# Fewer, longer steps also leave less particle noise (each step's solve makes some), which is what max |u|, one
-# particle's speed, reads: over nine density and divergence tolerances at L/50 its decay rate was 0.3-4.2 % off
-# (median 2.4 %) at 0.02 against 4.0-8.4 % at 0.015, the energy's 0.05-0.2 % against 0.5-0.7 %; at 0.025 the
-# lattice gives way again (energy 5 % off). Measured 2026-12-25 (docs/validation.md).
+# must stay below what one pass undoes. Why 0.02: docs/validation.md (DFSPH's constants).
 SHIFT_STRAIN = 0.02
 
 
