@@ -110,3 +110,17 @@ def test_wave_metrics_read_height_and_wavelength_of_a_known_wave():
         heights = [m[1] for m in metrics[:3]]
         assert all((h < 1e-3) == ok for h in heights), metrics
         assert metrics[3][1] < 1e-3, metrics
+
+
+def test_validate_without_a_case_runs_the_quick_cases_and_names_the_rest(tmp_path, monkeypatch, capsys):
+    """On the CPU, cases slower than QUICK_CPU_SECONDS are named with their time and not run; the quick ones
+    run and a summary line closes (poiseuille_2d at L/8 here, so that the test is quick)."""
+    from warp_sph import validate
+
+    cases = {"poiseuille_2d": (validate.poiseuille_2d, 8, 4), "spheric2_3d": (validate.spheric2_3d, 25, 1200)}
+    monkeypatch.setattr(validate, "CASES", cases)
+    status = validate.main(["--device", "cpu", "--out", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert status in (0, 1)
+    assert "not run here: spheric2_3d (about 20 min" in out and "--device cuda:0" in out
+    assert "summary: poiseuille_2d " in out and (tmp_path / "poiseuille_2d" / "poiseuille_2d_8.csv").exists()

@@ -650,7 +650,7 @@ def _run_all(args) -> int:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(
         prog="python -m warp_sph validate",
-        description="Run shipped validation cases against their references; write the numbers (CSV) and a plot "
+        description="Run shipped validation cases against their references; write the numbers (CSV) and a plot\n"
         "(PNG) of simulation against reference. Without a case: every case this device finishes in minutes.",
         epilog=_cases_text(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
