@@ -77,7 +77,8 @@ class CompileNotice:
     """
 
     POLL = 0.5  # [s] between two looks at the cache
-    SETTLED = 3.0  # [s] without a new entry after which the compile is reported done
+    SETTLED = 20.0  # [s] without a new entry after which the compile is reported done (building particles between
+    # two modules' compiles can take seconds: a shorter wait splits one compile into several reports)
 
     def __init__(self, device, quiet: bool = False, stream=None):
         self.device, self.quiet = device, quiet
@@ -86,6 +87,7 @@ class CompileNotice:
         self._stop = threading.Event()
         self._thread = None
         self._started = self._last_new = None  # perf_counter of the first and the latest new cache entry
+        self._announced = False
 
     def _entries(self):
         try:
@@ -114,6 +116,8 @@ class CompileNotice:
                 self._last_new = now
                 if self._started is None:
                     self._started = now - self.POLL
+                if not self._announced:  # once per run
+                    self._announced = True
                     print(
                         f"compiling Warp kernels for {self.device} (a machine's first run only; cached in "
                         f"{self.cache}) ...",
