@@ -7,7 +7,7 @@ c0 = 34.3 m/s, artificial viscosity 0.1, no density diffusion, Verlet) for a fix
 prints fluid-particle-steps per second with the stage split. Rows: the scene as shipped (wall layers that
 cover the kernel support) and, as a cost diagnostic only, the same walls one layer thick as DualSPHysics
 builds them (too thin for this support: not a configuration to simulate with). Baselines: DualSPHysics 5.4
-on this project's 2-core machine kind, as measured for the throughput issue (128,310 fluid + 43,186
+on this project's 2-core machine kind, as measured for the throughput target (128,310 fluid + 43,186
 boundary particles): 0.805 s per step on one thread (1.6e5 fluid-particle-steps/s), 0.419 s on two (3.1e5).
 """
 

@@ -93,6 +93,25 @@ class WallParticle:
 
 
 @wp.func
+def _write_wall(
+    i: int,
+    consts: SphConstants,
+    x: wp.vec3,
+    v_wall: wp.vec3,
+    rho: float,
+    vw: wp.vec3,
+    rec: Records,
+    outputs: WallOutputs,
+):
+    """A wall model's result for boundary particle i: its record (position, its own velocity, density ``rho``
+    [kg/m^3]) and the velocity ``vw`` [m/s] the viscous terms see. Shared by the Adami and mDBC passes."""
+    a, b = pack_records(consts, x, v_wall, rho, False)
+    rec.x_rho[i] = a
+    rec.v_p[i] = b
+    outputs.wall_velocity[i] = vw
+
+
+@wp.func
 def _walls_begin(i: int, consts: SphConstants, rec: Records, inputs: WallInputs):
     ai = rec.x_rho[i]
     q = WallParticle()
@@ -141,10 +160,7 @@ def _walls_finish(
         g = inputs.body_acceleration - wall_acceleration(i, q.x, consts, inputs)
         pw = wp.max(0.0, (q.sum_p + wp.dot(g, q.sum_rho_r)) / q.sum_w)
         vw = 2.0 * q.v_wall - q.sum_v / q.sum_w
-    a, b = pack_records(consts, q.x, q.v_wall, tait_density(consts, pw), False)
-    rec.x_rho[i] = a
-    rec.v_p[i] = b
-    outputs.wall_velocity[i] = vw
+    _write_wall(i, consts, q.x, q.v_wall, tait_density(consts, pw), vw, rec, outputs)
 
 
 # Generalised wall boundary (Adami, Hu & Adams 2012): boundary records from their fluid neighbours.
@@ -285,10 +301,7 @@ def _mdbc_finish(i: int, q: MdbcNode, consts: SphConstants, rec: Records, inputs
             if wp.length(q.offset) > 0.0:
                 n = wp.normalize(q.offset)
             vw = v_ghost - (2.0 * wp.dot(v_ghost - q.v_wall, n)) * n
-    a, b = pack_records(consts, xyz(rec.x_rho[i]), q.v_wall, rho, False)
-    rec.x_rho[i] = a
-    rec.v_p[i] = b
-    outputs.wall_velocity[i] = vw
+    _write_wall(i, consts, xyz(rec.x_rho[i]), q.v_wall, rho, vw, rec, outputs)
 
 
 # Modified dynamic boundary conditions (English, Dominguez, Vacondio, Crespo, Stansby, Lind, Chiapponi &

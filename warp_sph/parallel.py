@@ -158,6 +158,8 @@ class DistributedSimulation(Simulation):
         scheme.restrict(c.own_min, c.own_max, HALO_MARGIN * self.model.support, refreshed=self.refresh)
         if self.refresh:
             scheme.halfway = self._refresh_halfway
+        # Whether the exchange can move rows on the device, through scratch the scheme lends between steps.
+        self._rows_on_device = scheme.idle_scratch(wp.float32, 1) is not None
         return scheme
 
     def _rebuild(self, particles: int):
@@ -249,7 +251,7 @@ class DistributedSimulation(Simulation):
     def _exchange(self):
         start = _time.perf_counter()
         rebalance = self.steps > 0 and self.steps % REBALANCE_EVERY == 0
-        if rebalance or self.scheme.idle_scratch(wp.float32, 1) is None:
+        if rebalance or not self._rows_on_device:
             self._exchange_on_host(rebalance)
         else:
             self._exchange_rows()
